@@ -4,3 +4,5 @@ After Placed & Castellanos (2020), "A Deep Reinforcement Learning Approach for A
 """
 
 __version__ = "0.1.0"
+
+import activeslam.world.gym_adapter  # noqa: E402,F401  (registers "activeslam/ActiveSLAM-v0" with Gymnasium)

@@ -129,7 +129,9 @@ class ActiveSLAMEnv:
     ``terminated`` is a collision (reward -100); ``truncated`` is the 500-decision limit,
     through which a learner should bootstrap. ``info`` holds ``pose``, ``odom_pose``,
     ``odom_delta`` (the odometry increment the SLAM sees), ``coverage``, ``collision``,
-    ``success``, ``extrinsic_reward`` and ``time``.
+    ``success``, ``extrinsic_reward`` and ``time``. Actions are indices into
+    ``params.actions``; being jitted, ``step`` cannot raise on an out-of-range index (JAX
+    clamps it), so validate actions outside (the Gymnasium adapter does).
     """
 
     num_actions = len(PAPER_ACTIONS)
@@ -138,6 +140,9 @@ class ActiveSLAMEnv:
         self.config = dataclasses.replace(config or EnvConfig(), **overrides)
         cos, sin = beam_directions(self.config.n_beams, self.config.fov)
         self._beam_cos, self._beam_sin = cos, sin
+        # Compiled once per env: make_params is called for every map a user loads.
+        self._derive = jax.jit(self._derived)
+        self._derive_batched = jax.jit(jax.vmap(self._derived, in_axes=(0, None)))
 
     # ------------------------------------------------------------------ params
     def make_params(self, map: str | GridMap | MapData = "env1", **overrides: Any) -> EnvParams:
@@ -161,8 +166,7 @@ class ActiveSLAMEnv:
         defaults = EnvParams(map=map, start_ranges=jnp.zeros(()), start_swept=jnp.zeros(()), start_logits=jnp.zeros(()))
         base = defaults.replace(**overrides)
         batched = map.occupancy.ndim == 3
-        derive = jax.vmap(self._derived, in_axes=(0, None)) if batched else self._derived
-        ranges, swept, logits = jax.jit(derive)(map, base)
+        ranges, swept, logits = (self._derive_batched if batched else self._derive)(map, base)
         derived = {"map": map, "start_ranges": ranges, "start_swept": swept, "start_logits": logits}
         if batched:
             # Every other leaf gets the batch axis too, so the params vmap with in_axes=0.

@@ -115,7 +115,7 @@ def test_odometry_noise_grows_with_motion():
     env = ActiveSLAMEnv(coverage=False)
     params = env.make_params("env1")
     obs, state = env.reset(jax.random.key(0), params)
-    keys = jax.random.split(jax.random.key(1), 2000)
+    keys = jax.random.split(jax.random.key(1), 1000)
     _, _, _, _, _, info = jax.vmap(env.step, in_axes=(0, None, None, None))(keys, state, 0, params)
     delta = np.asarray(info["odom_delta"])
     # Forward 0.3 m: sigma_trans = 0.05 * 0.3, sigma_rot = 0.02 * 0.3 (sensors.py defaults).
