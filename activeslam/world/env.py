@@ -31,7 +31,7 @@ from flax import struct
 
 from activeslam.world.coverage import coverage_fraction, scan_fan
 from activeslam.world.maps import GridMap, MapData, to_map_data
-from activeslam.world.raycast import DEFAULT_ITERS, beam_directions, cast_scan, obstacle_distance
+from activeslam.world.raycast import DEFAULT_ITERS, LONG_ITERS, beam_directions, cast_scan, obstacle_distance
 from activeslam.world.robot import PAPER_ACTIONS, integrate_action, path_collision, wrap_angle
 from activeslam.world.sensors import compose, lidar_reading, noisy_odometry, relative_motion
 
@@ -181,7 +181,9 @@ class ActiveSLAMEnv:
 
     def _derived(self, map_data: MapData, params: EnvParams):
         cfg = self.config
-        ranges = cast_scan(map_data, map_data.start_pose, self._beam_cos, self._beam_sin, params.lidar_max_range, cfg.ray_iters)
+        # Cached for every reset, so it can afford a budget no beam can exhaust.
+        iters = max(cfg.ray_iters, LONG_ITERS)
+        ranges = cast_scan(map_data, map_data.start_pose, self._beam_cos, self._beam_sin, params.lidar_max_range, iters)
         if cfg.coverage:
             swept = scan_fan(map_data, map_data.start_pose, ranges, cfg.fov)
         else:

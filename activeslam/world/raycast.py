@@ -15,9 +15,9 @@ Each ray advances by the larger of two steps, neither of which can skip an occup
 Entering a cell therefore happens exactly at its boundary, and a ray stops at the exact
 entry point of the first occupied cell it meets: the result is the grid's exact
 traversal range (to ``_NUDGE_CELLS``). The iteration count is fixed (static shapes, no
-data-dependent loop), and the few beams of a scan still travelling after it get a second
-pass; a ray still travelling after both reports how far it got, clipped at max range
-(exact whenever it had passed max range).
+data-dependent loop); a ray still travelling when it runs out (a beam grazing a diagonal
+wall crosses one row per step) reports how far it got, clipped at max range (exact
+whenever it had passed max range).
 ``tests/world/test_raycast.py`` measures how many beams miss the budget.
 """
 
@@ -34,11 +34,10 @@ _NUDGE_CELLS = 2e-3
 
 # Iterations per ray: enough for >= 99.9 % of beams to reach their hit exactly in the
 # built-in worlds (measured in tests/world/test_raycast.py).
-# A second pass gives the few beams of a scan still travelling (rays grazing a diagonal
-# wall cross one row per step) DEFAULT_STRAGGLER_ITERS more, at a small fraction of the cost.
-DEFAULT_ITERS = 32
-DEFAULT_STRAGGLERS = 6
-DEFAULT_STRAGGLER_ITERS = 64
+DEFAULT_ITERS = 48
+# Budget for scans computed once and cached (the start scan of a map): enough for any
+# beam of the built-in worlds, including ones grazing a diagonal wall for 40 rows.
+LONG_ITERS = 256
 
 
 def cast_ray(
@@ -50,8 +49,7 @@ def cast_ray(
     dy: jnp.ndarray,
     max_t: jnp.ndarray,
     n_iters: int,
-    t0: jnp.ndarray | float = 0.0,
-) -> tuple[jnp.ndarray, jnp.ndarray]:
+) -> jnp.ndarray:
     """Distance, in cells, from a point to the first occupied cell along a direction.
 
     Scalar in every argument but the tables: vmap it over beams, poses and environments.
@@ -68,10 +66,8 @@ def cast_ray(
       dx, dy: f32[] unit direction.
       max_t: f32[] max range in cells.
       n_iters: static iteration budget.
-      t0: where along the ray to resume (cells), for a second pass.
     Returns:
-      (t, travelling): f32[] distance in cells (not clipped: clip it to ``max_t``), and
-      bool[] whether the ray may still be short of its hit when the budget ran out.
+      f32[] distance in cells, at most ``max_t``.
     """
     h, w = table.shape
     flat = table.reshape(-1)
@@ -93,8 +89,7 @@ def cast_ray(
     inv_minor = jnp.where(x_major, inv_dy, inv_dx)
     up_minor = 1.0 - jnp.where(x_major, neg_y, neg_x)
 
-    def body(_, carry):
-        t, _ = carry
+    def body(_, t):
         x = px + t * dx
         y = py + t * dy
         # Points outside the grid clamp onto the border, whose huge clearance sends the
@@ -115,10 +110,9 @@ def cast_ray(
         t_run = jnp.minimum((run_end - pos_major) * inv_major, (cell_minor + up_minor - pos_minor) * inv_minor)
         # An occupied cell (c < 0) stops the ray for good: its position no longer moves.
         # Rays past max_t may go on; the result is clipped to max_t.
-        return t + jnp.where(c < 0, 0.0, jnp.maximum(c, t_run + _NUDGE_CELLS)), (c >= 0) & (t < max_t)
+        return t + jnp.where(c < 0, 0.0, jnp.maximum(c, t_run + _NUDGE_CELLS))
 
-    t0 = jnp.asarray(t0, px.dtype) + jnp.zeros_like(px)
-    return jax.lax.fori_loop(0, n_iters, body, (t0, jnp.ones((), bool)))
+    return jnp.minimum(jax.lax.fori_loop(0, n_iters, body, jnp.zeros_like(px)), max_t)
 
 
 def cast_scan(
@@ -128,8 +122,6 @@ def cast_scan(
     beam_sin: jnp.ndarray,
     max_range: float | jnp.ndarray,
     n_iters: int = DEFAULT_ITERS,
-    n_stragglers: int = DEFAULT_STRAGGLERS,
-    straggler_iters: int = DEFAULT_STRAGGLER_ITERS,
 ) -> jnp.ndarray:
     """Noise-free ranges of a scan taken at ``pose``.
 
@@ -140,8 +132,6 @@ def cast_scan(
         the heading (precomputed once, so a step needs one sin/cos pair per pose).
       max_range: range for no return (m).
       n_iters: static iteration budget per ray.
-      n_stragglers: how many of the scan's beams still travelling after ``n_iters`` get
-        ``straggler_iters`` more (0 disables the second pass).
     Returns:
       f32[n_beams] ranges in metres, max_range where nothing was hit.
     """
@@ -153,15 +143,10 @@ def cast_scan(
     px = (pose[0] - map_data.origin[0]) / res + 1.0
     py = (pose[1] - map_data.origin[1]) / res + 1.0
     max_t = max_range / res
-    trace = jax.vmap(cast_ray, in_axes=(None, None, None, None, 0, 0, None, None, 0))
-    t, travelling = trace(map_data.ray_table, map_data.run_table, px, py, dx, dy, max_t, n_iters, jnp.zeros_like(dx))
-    if n_stragglers:
-        # The few beams of this scan still travelling (grazing a wall) get a second pass.
-        k = min(n_stragglers, dx.shape[0])
-        _, idx = jax.lax.top_k(travelling.astype(jnp.float32), k)
-        t2, _ = trace(map_data.ray_table, map_data.run_table, px, py, dx[idx], dy[idx], max_t, straggler_iters, t[idx])
-        t = t.at[idx].set(t2)
-    return jnp.minimum(t, max_t) * res
+    t = jax.vmap(cast_ray, in_axes=(None, None, None, None, 0, 0, None, None))(
+        map_data.ray_table, map_data.run_table, px, py, dx, dy, max_range / res, n_iters
+    )
+    return t * res
 
 
 def beam_directions(n_beams: int, fov: float) -> tuple[jnp.ndarray, jnp.ndarray]:

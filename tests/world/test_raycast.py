@@ -12,7 +12,7 @@ from activeslam.world.generator import generate_maze, generate_rooms
 from activeslam.world.geometry import ray_cast_walls
 from activeslam.world.maps import GridMap, to_map_data
 from activeslam.world.numpy_reference import grid_traversal_ranges
-from activeslam.world.raycast import DEFAULT_ITERS, DEFAULT_STRAGGLERS, beam_directions, cast_scan, obstacle_distance
+from activeslam.world.raycast import DEFAULT_ITERS, LONG_ITERS, beam_directions, cast_scan, obstacle_distance
 
 from .conftest import sample_free_poses
 
@@ -20,10 +20,10 @@ BEAMS = np.linspace(-np.pi / 2, np.pi / 2, 100)
 MAX_RANGE = 10.0
 
 
-def jax_scans(grid, poses, n_iters=DEFAULT_ITERS, n_stragglers=DEFAULT_STRAGGLERS):
+def jax_scans(grid, poses, n_iters=DEFAULT_ITERS):
     md = to_map_data(grid)
     cos, sin = beam_directions(100, math.pi)
-    f = jax.jit(jax.vmap(lambda p: cast_scan(md, p, cos, sin, MAX_RANGE, n_iters, n_stragglers)))
+    f = jax.jit(jax.vmap(lambda p: cast_scan(md, p, cos, sin, MAX_RANGE, n_iters)))
     return np.asarray(f(jnp.asarray(poses, jnp.float32)))
 
 
@@ -50,25 +50,28 @@ def test_matches_exact_grid_traversal(make):
 
 
 def test_budget_is_what_makes_it_exact():
-    # With too few iterations and no second pass the grazing beams stop short: the
-    # test above can fail.
+    # With too few iterations the grazing beams stop short: the test above can fail.
     grid = builtin_map("env3")
     poses = sample_free_poses(grid, 100, seed=2)
-    err = np.abs(jax_scans(grid, poses, n_iters=8, n_stragglers=0) - grid_reference(grid, poses))
+    err = np.abs(jax_scans(grid, poses, n_iters=8) - grid_reference(grid, poses))
     assert (err <= 0.05).mean() < 0.99
 
 
 @pytest.mark.parametrize("name", BUILTIN_NAMES)
 def test_start_scans_are_exact(name):
-    # The start pose sits on the grid lattice and is used at every reset: no beam of it
-    # may be cut short (env2's start sees a beam grazing its diagonal wall for 40 rows).
+    # The start scan is cached and reused at every reset: no beam of it may be cut short
+    # (env2's start sees a beam grazing its diagonal wall for 40 rows), hence LONG_ITERS.
     grid = builtin_map(name)
     x, y, th = grid.start_pose
     # Trace the very rays the float32 caster traces (see grid_traversal_ranges).
     cos, sin = (np.asarray(v, np.float64) for v in beam_directions(100, math.pi))
     dirs = (math.cos(th) * cos - math.sin(th) * sin, math.sin(th) * cos + math.cos(th) * sin)
     ref = grid_traversal_ranges(grid.occupancy, grid.origin, grid.resolution, x, y, None, MAX_RANGE, dirs)
-    np.testing.assert_allclose(jax_scans(grid, np.asarray([grid.start_pose]))[0], ref, atol=0.02)
+    np.testing.assert_allclose(jax_scans(grid, np.asarray([grid.start_pose]), LONG_ITERS)[0], ref, atol=0.02)
+    from activeslam.world.env import ActiveSLAMEnv
+
+    params = ActiveSLAMEnv().make_params(name)
+    np.testing.assert_allclose(params.start_ranges, ref, atol=0.02)
 
 
 @pytest.mark.parametrize("name", BUILTIN_NAMES)
