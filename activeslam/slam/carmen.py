@@ -1,0 +1,178 @@
+"""CARMEN log files: read FLASER/ODOM lines (plain or gzipped), write them back.
+
+Line formats (CARMEN 0.7, as in Radish's "corrected" logs)::
+
+    ODOM x y theta tv rv accel timestamp host logger_timestamp
+    FLASER num_readings r_1 ... r_n x y theta odom_x odom_y odom_theta timestamp host logger_timestamp
+
+In a FLASER line, ``x y theta`` is the (corrected) robot pose at the scan and
+``odom_*`` the odometry pose; the ranges are in metres, beams evenly over the front
+field of view from right to left. Other messages (PARAM, NEFF, RLASER, ...) and
+comments are skipped; a malformed FLASER or ODOM line is an error naming the file and
+the line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+
+class CarmenError(ValueError):
+    """A CARMEN log that cannot be read; the message names the file and line."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CarmenLog:
+    """The laser scans of a CARMEN log, in file order.
+
+    Attributes:
+      ranges: f32[T, n_beams] FLASER readings (m).
+      poses: f64[T, 3] the logged (corrected) pose of each scan (x, y, theta).
+      odometry: f64[T, 3] the odometry pose of each scan.
+      timestamps: f64[T] each scan's own timestamp (s).
+      odom_messages: f64[M, 4] the ODOM lines (x, y, theta, timestamp).
+      params: the PARAM lines (name -> value string).
+      source: the file it came from.
+    """
+
+    ranges: np.ndarray
+    poses: np.ndarray
+    odometry: np.ndarray
+    timestamps: np.ndarray
+    odom_messages: np.ndarray
+    params: dict = dataclasses.field(default_factory=dict)
+    source: str = "<memory>"
+
+    @property
+    def n_scans(self) -> int:
+        return int(self.ranges.shape[0])
+
+    @property
+    def n_beams(self) -> int:
+        return int(self.ranges.shape[1])
+
+    def beam_angles(self, fov: float | None = None) -> np.ndarray:
+        """f32[n_beams] beam angles (rad), right to left, centred ahead.
+
+        The log's ``laser_front_laser_resolution`` PARAM (degrees between beams) fixes
+        the spacing when present (and no ``fov`` is given); otherwise the spacing is
+        ``fov / (n - 1)`` for an odd beam count (181, 361: both ends included) and
+        ``fov / n`` for an even one (180, 360: 1 or 0.5 degree beams centred in the
+        field of view), with ``fov`` from ``laser_front_laser_fov`` or 180 degrees.
+        """
+        if fov is None and "laser_front_laser_resolution" in self.params:
+            step = math.radians(float(self.params["laser_front_laser_resolution"]))
+            return ((np.arange(self.n_beams) - (self.n_beams - 1) / 2) * step).astype(np.float32)
+        if fov is None:
+            fov = math.radians(float(self.params.get("laser_front_laser_fov", 180.0)))
+        return beam_angles(self.n_beams, fov)
+
+
+def beam_angles(n_beams: int, fov: float = math.pi) -> np.ndarray:
+    """f32[n_beams] angles (rad) of ``n_beams`` evenly spread beams (see ``CarmenLog``)."""
+    step = fov / (n_beams - 1) if n_beams % 2 else fov / n_beams
+    return ((np.arange(n_beams) - (n_beams - 1) / 2) * step).astype(np.float32)
+
+
+def _open(path: Path):
+    with open(path, "rb") as f:
+        magic = f.read(2)
+    if magic == b"\x1f\x8b":
+        return gzip.open(path, "rt", encoding="ascii", errors="replace")
+    return open(path, "rt", encoding="ascii", errors="replace")
+
+
+def read_carmen(path: str | Path) -> CarmenLog:
+    """Read the FLASER scans (and ODOM messages) of a CARMEN log, plain or gzipped.
+
+    Raises:
+      CarmenError: no FLASER line, a malformed line, or scans of different beam counts.
+    """
+    path = Path(path)
+    ranges, poses, odometry, stamps, odoms = [], [], [], [], []
+    params = {}
+    try:
+        f = _open(path)
+    except OSError as e:
+        raise CarmenError(f"{path}: cannot be read ({e.strerror or e})") from None
+    with f:
+        for lineno, line in enumerate(f, 1):
+            fields = line.split()
+            if not fields:
+                continue
+            kind = fields[0]
+            try:
+                if kind == "FLASER":
+                    n = int(fields[1])
+                    if n < 1 or len(fields) < 2 + n + 7:
+                        raise ValueError(f"expected {n} readings and 7 pose/time fields")
+                    ranges.append(np.asarray(fields[2 : 2 + n], np.float64))
+                    values = np.asarray(fields[2 + n : 2 + n + 7], np.float64)
+                    poses.append(values[0:3])
+                    odometry.append(values[3:6])
+                    stamps.append(values[6])
+                elif kind == "PARAM" and len(fields) >= 3:
+                    params[fields[1]] = fields[2]
+                elif kind == "ODOM":
+                    if len(fields) < 8:
+                        raise ValueError("expected x y theta tv rv accel timestamp")
+                    v = np.asarray(fields[1:8], np.float64)
+                    odoms.append((v[0], v[1], v[2], v[6]))
+            except ValueError as e:
+                raise CarmenError(f"{path}:{lineno}: malformed {kind} line ({e})") from None
+    if not ranges:
+        raise CarmenError(f"{path}: no FLASER line")
+    counts = {len(r) for r in ranges}
+    if len(counts) != 1:
+        raise CarmenError(f"{path}: FLASER lines with different beam counts {sorted(counts)}")
+    return CarmenLog(
+        ranges=np.stack(ranges).astype(np.float32),
+        poses=np.stack(poses),
+        odometry=np.stack(odometry),
+        timestamps=np.asarray(stamps, np.float64),
+        odom_messages=np.asarray(odoms, np.float64).reshape(-1, 4),
+        params=params,
+        source=str(path),
+    )
+
+
+def write_carmen(
+    path: str | Path,
+    ranges: np.ndarray,
+    poses: np.ndarray,
+    odometry: np.ndarray,
+    timestamps: np.ndarray,
+    host: str = "activeslam",
+    extra: Iterable[str] = (),
+) -> Path:
+    """Write scans as a CARMEN log (one ODOM and one FLASER line per scan).
+
+    Args:
+      path: output file; gzipped when it ends in ``.gz``.
+      ranges: f[T, n] readings (m); poses, odometry: f[T, 3]; timestamps: f[T] (s).
+      extra: lines written after the header (e.g. PARAM lines).
+    """
+    path = Path(path)
+    ranges = np.asarray(ranges, np.float64)
+    lines = ["# CARMEN log written by activeslam", "# message formats defined: PARAM ODOM FLASER", *extra]
+    for r, p, o, t in zip(ranges, np.asarray(poses), np.asarray(odometry), np.asarray(timestamps)):
+        lines.append(f"ODOM {o[0]:.6f} {o[1]:.6f} {o[2]:.6f} 0 0 0 {t:.6f} {host} {t:.6f}")
+        readings = " ".join(f"{v:.3f}" for v in r)
+        lines.append(
+            f"FLASER {len(r)} {readings} {p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {o[0]:.6f} {o[1]:.6f} {o[2]:.6f} "
+            f"{t:.6f} {host} {t:.6f}"
+        )
+    text = "\n".join(lines) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".gz":
+        with gzip.open(path, "wt", encoding="ascii") as f:
+            f.write(text)
+    else:
+        path.write_text(text, encoding="ascii")
+    return path

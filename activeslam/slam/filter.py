@@ -1,0 +1,454 @@
+"""The Rao-Blackwellised particle filter (gmapping, ``GridSlamProcessor::processScan``).
+
+One call of :func:`filter_step` processes one odometry increment and one scan:
+
+1. **motion**: every particle draws its pose from gmapping's motion model (``motion.py``);
+2. **scan matching**: each particle's pose is refined by hill climbing on its own map,
+   falling back to the motion-model pose when the best score is not above ``min_score``
+   (``scan_matcher.py``);
+3. **weights**: the log-likelihood of the scan at the refined pose is added to the
+   particle's log-weight; the normalised weights are
+   ``w̄ ∝ exp((log w - max log w) / (ogain * n))`` and ``N_eff = 1 / Σ w̄²``;
+4. **resampling** (systematic) when ``N_eff < resample_threshold * n`` (SPEC: n/4); the
+   log-weights restart at zero. Surviving particles keep their slot and their map; only
+   the slots of discarded particles receive a copy of a survivor's map;
+5. **posterior**: the weighted mean pose μ and covariance Σ of the particles (Eq. 13-14),
+   with a circular mean for θ and wrapped residuals, after resampling;
+6. **mapping**: the scan is added to every particle's map at its pose (``grid.py``).
+
+Everything is a pure function of arrays with static shapes; vmap it over environments
+(``jax.vmap(filter_step, in_axes=(0, 0, 0, 0, None, None, None))``) and it compiles once.
+The map copies of step 4 are done in place, inside a loop over the copies actually
+needed, also under vmap (a custom batching rule), so that a batch of filters does not
+copy every map at every step.
+
+Example::
+
+    import jax
+    from activeslam.slam import SLAMConfig, SLAMParams, reset_filter, filter_step
+
+    config, params = SLAMConfig(map_shape=(240, 240)), SLAMParams()
+    state = reset_filter(key, config, params, pose0, origin, ranges0, beam_angles)
+    state, info = filter_step(key, state, odom_delta, ranges, beam_angles, params, config)
+    info["mu"], info["sigma"], info["n_eff"], info["resampled"]
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from activeslam import uncertainty
+from activeslam.slam import grid, scan_matcher
+from activeslam.slam.motion import draw_from_motion
+from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
+from activeslam.world.robot import wrap_angle
+
+
+# ----------------------------------------------------------------------------- weights
+
+
+def normalised_weights(log_weights: jnp.ndarray, gain: jnp.ndarray | float = 1.0) -> jnp.ndarray:
+    """w̄ = softmax(gain * log_weights) (gmapping ``normalize()`` with gain 1 / (ogain n)).
+
+    Args:
+      log_weights: f32[P]; gain: scalar.
+    Returns:
+      f32[P] non-negative weights summing to one.
+    """
+    z = gain * (log_weights - jnp.max(log_weights))
+    w = jnp.exp(z)
+    return w / jnp.sum(w)
+
+
+def effective_sample_size(weights: jnp.ndarray) -> jnp.ndarray:
+    """N_eff = 1 / Σ w̄² of normalised weights f32[P] (f32[], between 1 and P)."""
+    return 1.0 / jnp.sum(weights**2)
+
+
+def systematic_resample(key: jax.Array, weights: jnp.ndarray) -> jnp.ndarray:
+    """Systematic resampling: one uniform offset, P evenly spaced pointers.
+
+    Particle j is drawn ``floor(P w̄_j)`` or ``ceil(P w̄_j)`` times, ``P w̄_j`` in
+    expectation (unbiased), with the least variance of the standard schemes.
+
+    Args:
+      key: PRNG key; weights: f32[P] normalised weights.
+    Returns:
+      i32[P] the drawn indices, non-decreasing.
+    """
+    n = weights.shape[0]
+    u = (jax.random.uniform(key, (), weights.dtype) + jnp.arange(n, dtype=weights.dtype)) / n
+    cdf = jnp.cumsum(weights)
+    cdf = cdf.at[-1].set(1.0)  # round-off must not push the last pointer past the end
+    return jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, n - 1).astype(jnp.int32)
+
+
+def slot_sources(indices: jnp.ndarray) -> jnp.ndarray:
+    """Place a resampled set so that survivors keep their slot (fewest map copies).
+
+    Args:
+      indices: i32[P] drawn particle indices (any order).
+    Returns:
+      i32[P] ``src`` with ``src[p] = p`` for every drawn particle p and, for the slots of
+      particles not drawn, the extra copies of the others; as a multiset, ``src`` equals
+      ``indices``.
+    """
+    n = indices.shape[0]
+    copies = jnp.zeros(n, jnp.int32).at[indices].add(1)
+    extras = jnp.repeat(jnp.arange(n, dtype=jnp.int32), jnp.maximum(copies - 1, 0), total_repeat_length=n)
+    dead = copies == 0
+    rank = jnp.cumsum(dead) - 1
+    return jnp.where(dead, extras[jnp.clip(rank, 0, n - 1)], jnp.arange(n, dtype=jnp.int32))
+
+
+# ----------------------------------------------------------------------------- posterior
+
+
+def pose_mean_and_covariance(particles: jnp.ndarray, weights: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Weighted mean pose and covariance of a particle set (Eq. 13-14).
+
+    θ's mean is circular, ``atan2(Σ w̄ sin θ, Σ w̄ cos θ)``, and its residuals are wrapped
+    to [-π, π) before the outer products.
+
+    Args:
+      particles: f32[P, 3] poses (x, y, θ); weights: f32[P] normalised.
+    Returns:
+      (mu f32[3], sigma f32[3, 3]) in (m, m, rad).
+    """
+    xy = jnp.sum(weights[:, None] * particles[:, :2], 0)
+    theta = jnp.arctan2(jnp.sum(weights * jnp.sin(particles[:, 2])), jnp.sum(weights * jnp.cos(particles[:, 2])))
+    mu = jnp.concatenate([xy, theta[None]])
+    r = particles - mu
+    r = r.at[:, 2].set(wrap_angle(r[:, 2]))
+    sigma = jnp.einsum("p,pi,pj->ij", weights, r, r)
+    return mu, 0.5 * (sigma + sigma.T)
+
+
+def criteria(sigma: jnp.ndarray) -> dict[str, jnp.ndarray]:
+    """Every optimality criterion of SPEC §3 of a covariance f32[..., 3, 3] (Eq. 1-5).
+
+    Returns:
+      {"t_opt", "a_opt", "d_opt", "e_opt", "entropy"}: f32[...] each
+      (``activeslam.uncertainty.CRITERIA``; the shared eigendecomposition is CSE'd by XLA).
+    """
+    names = {"t": "t_opt", "a": "a_opt", "d": "d_opt", "e": "e_opt", "entropy": "entropy"}
+    return {names[k]: f(sigma) for k, f in uncertainty.CRITERIA.items()}
+
+
+# ----------------------------------------------------------------------------- map copies
+
+
+def _copy_slots_loop(maps: tuple[jnp.ndarray, ...], src: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
+    """maps[b, p] <- maps[b, src[b, p]] for every (b, p) with src != p, in place.
+
+    maps: tuple of [B, P, ...]; src: i32[B, P]. A survivor's slot is never overwritten
+    (``slot_sources``), so the copies do not interfere.
+    """
+    b, p = src.shape
+    need = (src != jnp.arange(p, dtype=src.dtype)).reshape(-1)
+    count = jnp.sum(need)
+    order = jnp.nonzero(need, size=b * p, fill_value=0)[0]
+
+    def copy(k, maps):
+        flat = order[k]
+        e, slot = flat // p, flat % p
+        source = src[e, slot]
+        out = []
+        for m in maps:
+            zeros = (0,) * (m.ndim - 2)
+            piece = jax.lax.dynamic_slice(m, (e, source) + zeros, (1, 1) + m.shape[2:])
+            out.append(jax.lax.dynamic_update_slice(m, piece, (e, slot) + zeros))
+        return tuple(out)
+
+    return jax.lax.fori_loop(0, count, copy, tuple(maps))
+
+
+@jax.custom_batching.custom_vmap
+def _copy_slots(maps, src):
+    return _copy_slots_loop(maps, src)
+
+
+@_copy_slots.def_vmap
+def _copy_slots_vmap(axis_size, in_batched, maps, src):
+    # Fold the new batch axis into the leading one and copy in one loop, instead of the
+    # default rule (a select over every map of the batch at every step).
+    maps_batched, src_batched = in_batched
+    maps = tuple(m if bt else jnp.broadcast_to(m, (axis_size,) + m.shape) for m, bt in zip(maps, maps_batched))
+    if not src_batched:
+        src = jnp.broadcast_to(src, (axis_size,) + src.shape)
+    flat = tuple(m.reshape((-1,) + m.shape[2:]) for m in maps)
+    out = _copy_slots(flat, src.reshape((-1,) + src.shape[2:]))
+    out = tuple(o.reshape(m.shape) for o, m in zip(out, maps))
+    return out, tuple(True for _ in out)
+
+
+def copy_particle_maps(maps: tuple[jnp.ndarray, ...], src: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
+    """``maps[p] <- maps[src[p]]`` for every slot whose source is another particle.
+
+    Args:
+      maps: tuple of f32[P, ...] per-particle arrays; src: i32[P] from ``slot_sources``.
+    Returns:
+      the tuple with the copies made (only ``src[p] != p`` slots are written).
+    """
+    out = _copy_slots(tuple(m[None] for m in maps), src[None])
+    return tuple(o[0] for o in out)
+
+
+def _clear_loop(maps: tuple[jnp.ndarray, ...], flags: jnp.ndarray, fills: tuple[float, ...]) -> tuple[jnp.ndarray, ...]:
+    """maps[b] <- fill for every b with flags[b], in place (maps: tuple of [B, ...])."""
+    count = jnp.sum(flags)
+    order = jnp.nonzero(flags, size=flags.shape[0], fill_value=0)[0]
+
+    def clear(k, maps):
+        e = order[k]
+        out = []
+        for m, fill in zip(maps, fills):
+            piece = jnp.full((1,) + m.shape[1:], fill, m.dtype)
+            out.append(jax.lax.dynamic_update_slice(m, piece, (e,) + (0,) * (m.ndim - 1)))
+        return tuple(out)
+
+    return jax.lax.fori_loop(0, count, clear, tuple(maps))
+
+
+@jax.custom_batching.custom_vmap
+def _clear_where(maps, flags):
+    return _clear_loop(maps, flags, (0.0, grid.NO_MATCH))
+
+
+@_clear_where.def_vmap
+def _clear_where_vmap(axis_size, in_batched, maps, flags):
+    maps_batched, flags_batched = in_batched
+    maps = tuple(m if bt else jnp.broadcast_to(m, (axis_size,) + m.shape) for m, bt in zip(maps, maps_batched))
+    if not flags_batched:
+        flags = jnp.broadcast_to(flags, (axis_size,) + flags.shape)
+    flat = tuple(m.reshape((-1,) + m.shape[2:]) for m in maps)
+    out = _clear_where(flat, flags.reshape(-1))
+    return tuple(o.reshape(m.shape) for o, m in zip(out, maps)), tuple(True for _ in out)
+
+
+# ----------------------------------------------------------------------------- the filter
+
+
+def init_filter(config: SLAMConfig, pose: jnp.ndarray, origin: jnp.ndarray) -> FilterState:
+    """A filter at a known pose with empty maps and equal weights (SPEC §2).
+
+    Args:
+      config: shapes.
+      pose: f32[3] start pose (x, y, theta) (m, rad).
+      origin: f32[2] world position of the grid's lower-left corner (m).
+    """
+    p = config.n_particles
+    pose = jnp.asarray(pose, jnp.float32)
+    return FilterState(
+        particles=jnp.broadcast_to(pose, (p, 3)),
+        log_weights=jnp.zeros((p,), jnp.float32),
+        counts=grid.empty_counts(config),
+        match=grid.empty_match(config),
+        origin=jnp.asarray(origin, jnp.float32),
+        step=jnp.zeros((), jnp.int32),
+        n_resamples=jnp.zeros((), jnp.int32),
+    )
+
+
+def grid_for_map(map_shape: tuple[int, int], map_origin, map_resolution: float, margin: float = 0.5, resolution: float = 0.05):
+    """(map_shape, origin) of a SLAM grid covering a world map plus ``margin`` metres a side.
+
+    For the environment: ``grid_for_map(params.map.occupancy.shape, params.map.origin,
+    params.map.resolution)`` gives the ``SLAMConfig.map_shape`` and the ``origin`` of
+    ``init_filter`` (the filter knows the world's extent, not its walls).
+
+    Args:
+      map_shape: (H, W) cells of the world map; map_origin: its lower-left corner (m);
+      map_resolution: its cell size (m); margin: extra metres on every side;
+      resolution: the SLAM grid's cell size (m).
+    Returns:
+      ((H', W') multiples of 8, origin f32[2]).
+    """
+    h, w = map_shape
+    extent = (w * float(map_resolution) + 2 * margin, h * float(map_resolution) + 2 * margin)
+    cells = [int(-(-e // (8 * resolution)) * 8) for e in extent]
+    origin = jnp.asarray(map_origin, jnp.float32) - margin
+    return (cells[1], cells[0]), origin
+
+
+def centred_origin(config: SLAMConfig, pose: jnp.ndarray) -> jnp.ndarray:
+    """f32[2] the origin that puts ``pose`` at the centre of the grid."""
+    w, h = config.extent
+    return jnp.asarray(pose, jnp.float32)[:2] - jnp.asarray([w / 2, h / 2], jnp.float32)
+
+
+def register_scan(
+    key: jax.Array, state: FilterState, ranges: jnp.ndarray, beam_angles: jnp.ndarray, params: SLAMParams, config: SLAMConfig
+) -> FilterState:
+    """Add a scan to every particle's map at the particle's pose (no motion, no matching)."""
+    keys = jax.random.split(key, config.n_particles)
+    counts, match = jax.vmap(grid.register_scan, in_axes=(0, 0, 0, None, 0, None, None, None, None))(
+        keys, state.counts, state.match, state.origin, state.particles, ranges, beam_angles, params, config
+    )
+    return state.replace(counts=counts, match=match)
+
+
+def reset_filter(
+    key: jax.Array,
+    config: SLAMConfig,
+    params: SLAMParams,
+    pose: jnp.ndarray,
+    origin: jnp.ndarray,
+    ranges: jnp.ndarray,
+    beam_angles: jnp.ndarray,
+) -> FilterState:
+    """``init_filter`` followed by the first scan registered at the known start pose."""
+    return register_scan(key, init_filter(config, pose, origin), ranges, beam_angles, params, config)
+
+
+def reset_where(
+    key: jax.Array,
+    done: jnp.ndarray,
+    state: FilterState,
+    pose: jnp.ndarray,
+    ranges: jnp.ndarray,
+    beam_angles: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+) -> FilterState:
+    """``reset_filter`` where ``done``, the state unchanged elsewhere: for auto-reset.
+
+    A ``jnp.where`` over the whole state would read and write every map of a batch at
+    every step; here, also under vmap, only the maps of the environments that are done
+    are cleared (in place, in a loop over them), and the start scan is registered only
+    there (elsewhere its beams are masked out).
+
+    Args:
+      key: PRNG key; done: bool[] whether to reset.
+      state: the filter; pose: f32[3] the new episode's start pose.
+      ranges: f32[n_beams] the new episode's first scan.
+    """
+    p = config.n_particles
+    counts, match = _clear_where((state.counts[None], state.match[None]), done[None])
+    counts, match = counts[0], match[0]
+    start = jnp.broadcast_to(jnp.asarray(pose, jnp.float32), (p, 3))
+    fresh = FilterState(
+        particles=jnp.where(done, start, state.particles),
+        log_weights=jnp.where(done, 0.0, state.log_weights),
+        counts=counts,
+        match=match,
+        origin=state.origin,
+        step=jnp.where(done, 0, state.step),
+        n_resamples=jnp.where(done, 0, state.n_resamples),
+    )
+    masked = jnp.where(done, jnp.asarray(ranges, jnp.float32), jnp.nan)
+    return register_scan(key, fresh, masked, beam_angles, params, config)
+
+
+def filter_step(
+    key: jax.Array,
+    state: FilterState,
+    odom_delta: jnp.ndarray,
+    ranges: jnp.ndarray,
+    beam_angles: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+) -> tuple[FilterState, dict[str, jnp.ndarray]]:
+    """Process one odometry increment and one scan (see the module docstring).
+
+    Args:
+      key: PRNG key.
+      state: the filter.
+      odom_delta: f32[3] odometry increment (dx, dy, dθ) in the previous odometry pose's
+        frame (the environment's ``info["odom_delta"]``).
+      ranges: f32[n_beams] readings (m); ``>= params.max_range`` means no return.
+      beam_angles: f32[n_beams] beam angles relative to the heading (rad).
+      params, config: see ``types.py`` (``config`` is static under jit).
+    Returns:
+      (state, info) with info:
+        mu f32[3], sigma f32[3, 3]: posterior mean and covariance after resampling (Eq. 13-14);
+        n_eff f32[]: N_eff of the weights before resampling;
+        resampled bool[]: whether this step resampled (a loop closure of Fig. 7);
+        weights f32[P]: normalised weights after this step (uniform after resampling);
+        particles f32[P, 3]: the particle poses after resampling;
+        score f32[P], likelihood f32[P]: each particle's matcher score and log-likelihood;
+        matched bool[P]: whether the matched pose was kept (score > min_score);
+        evaluations i32[P]: poses scored by the matcher;
+        t_opt, a_opt, d_opt, e_opt, entropy f32[]: criteria of sigma (Eq. 1-5).
+    """
+    p = config.n_particles
+    k_motion, k_resample, k_map = jax.random.split(key, 3)
+    odom_delta = jnp.asarray(odom_delta, jnp.float32)
+    ranges = jnp.asarray(ranges, jnp.float32)
+    beam_angles = jnp.asarray(beam_angles, jnp.float32)
+
+    # 1. Motion model.
+    drawn = draw_from_motion(k_motion, state.particles, odom_delta, params)
+
+    # 2. Scan matching on each particle's own map.
+    usable = scan_matcher.usable_beams(ranges, params)
+    bx, by = scan_matcher.beam_points(ranges, beam_angles, usable)
+    climb = jax.vmap(scan_matcher.hill_climb, in_axes=(0, None, 0, None, None, None, None, None))
+    matched_pose, score, evaluations = climb(state.match, state.origin, drawn, bx, by, usable, params, config)
+    matched = score > params.min_score
+    poses = jnp.where(matched[:, None], matched_pose, drawn)
+    poses = poses.at[:, 2].set(wrap_angle(poses[:, 2]))
+
+    # 3. Weights.
+    def likelihood(match, pose):
+        d2 = scan_matcher.endpoint_sq_distance(
+            match, state.origin, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config
+        )
+        return scan_matcher.scan_likelihood(d2, usable, params)
+
+    loglik = jax.vmap(likelihood)(state.match, poses)
+    log_weights = state.log_weights + loglik
+    gain = 1.0 / (params.ogain * p)
+    weights = normalised_weights(log_weights, gain)
+    n_eff = effective_sample_size(weights)
+
+    # 4. Systematic resampling when N_eff < threshold * n.
+    resampled = n_eff < params.resample_threshold * p
+    src = slot_sources(systematic_resample(k_resample, weights))
+    src = jnp.where(resampled, src, jnp.arange(p, dtype=jnp.int32))
+    poses = poses[src]
+    log_weights = jnp.where(resampled, 0.0, log_weights)
+    weights = jnp.where(resampled, 1.0 / p, weights)
+    counts, match = copy_particle_maps((state.counts, state.match), src)
+
+    # 5. Posterior (Eq. 13-14).
+    mu, sigma = pose_mean_and_covariance(poses, weights)
+
+    # 6. Mapping.
+    keys = jax.random.split(k_map, p)
+    counts, match = jax.vmap(grid.register_scan, in_axes=(0, 0, 0, None, 0, None, None, None, None))(
+        keys, counts, match, state.origin, poses, ranges, beam_angles, params, config
+    )
+
+    new_state = FilterState(
+        particles=poses,
+        log_weights=log_weights,
+        counts=counts,
+        match=match,
+        origin=state.origin,
+        step=state.step + 1,
+        n_resamples=state.n_resamples + resampled.astype(jnp.int32),
+    )
+    info = {
+        "mu": mu,
+        "sigma": sigma,
+        "n_eff": n_eff,
+        "resampled": resampled,
+        "weights": weights,
+        "particles": poses,
+        "score": score[src],
+        "likelihood": loglik[src],
+        "matched": matched[src],
+        "evaluations": evaluations[src],
+        **criteria(sigma),
+    }
+    return new_state, info
+
+
+@functools.partial(jax.jit, static_argnames=("config",))
+def filter_step_jit(key, state, odom_delta, ranges, beam_angles, params, config):
+    """``filter_step`` jitted with ``config`` static (a convenience for host loops)."""
+    return filter_step(key, state, odom_delta, ranges, beam_angles, params, config)

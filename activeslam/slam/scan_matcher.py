@@ -1,0 +1,164 @@
+"""gmapping's scan matcher: endpoint score, likelihood and greedy hill climbing.
+
+Score of a pose (gmapping ``ScanMatcher::score``): every usable beam's endpoint is
+looked up in the grid; if an occupied cell lies in the 3x3 kernel around the endpoint's
+cell, the beam contributes ``exp(-d² / sigma)`` with ``d`` the distance from the
+endpoint to that cell's mean hit point (the kernel cell giving the smallest ``d``;
+here: the one nearest to the endpoint cell's centre, precomputed in the grid's match
+table, see ``grid.py``). sigma = 0.05.
+
+Likelihood (``ScanMatcher::likelihoodAndScore``): ``l = Σ_beams -d² / lsigma`` over
+matched beams plus ``null_likelihood / lsigma`` for each unmatched beam (lsigma 0.075,
+null likelihood -0.5); it is the particle's log-weight increment.
+
+Hill climbing (``ScanMatcher::optimize``): from the motion-model pose, try the six moves
+±lstep in x, ±lstep in y (world frame), ±astep in theta; move to the best if it beats
+the current score, otherwise halve both steps; stop after ``max_halvings`` halvings
+once no move helps. The number of iterations is fixed (``SLAMConfig.matcher_iters``,
+6 poses each) so that shapes stay static: a particle that converged early stops moving.
+
+Shapes: one particle (``match: f32[H, W, 2]``); vmap over particles and environments.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from activeslam.slam.types import NO_MATCH, SLAMConfig, SLAMParams
+
+# The six moves of gmapping's optimize(): front, back, left, right, turn left, turn right.
+_MOVES_X = (1.0, -1.0, 0.0, 0.0, 0.0, 0.0)
+_MOVES_Y = (0.0, 0.0, -1.0, 1.0, 0.0, 0.0)
+_MOVES_T = (0.0, 0.0, 0.0, 0.0, 1.0, -1.0)
+
+
+def beam_points(ranges: jnp.ndarray, beam_angles: jnp.ndarray, usable: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Endpoints in the sensor frame (m); unusable beams are parked at the origin.
+
+    Args:
+      ranges: f32[n_beams]; beam_angles: f32[n_beams] (rad); usable: bool[n_beams].
+    Returns:
+      (bx, by): f32[n_beams] each.
+    """
+    r = jnp.where(usable, ranges, 0.0)
+    return r * jnp.cos(beam_angles), r * jnp.sin(beam_angles)
+
+
+def usable_beams(ranges: jnp.ndarray, params: SLAMParams) -> jnp.ndarray:
+    """bool[n_beams]: beams the matcher uses (a return within the usable range)."""
+    return jnp.isfinite(ranges) & (ranges > 0) & (ranges < params.max_range) & (ranges <= params.usable_range)
+
+
+def endpoint_sq_distance(
+    match: jnp.ndarray,
+    origin: jnp.ndarray,
+    x: jnp.ndarray,
+    y: jnp.ndarray,
+    cos_t: jnp.ndarray,
+    sin_t: jnp.ndarray,
+    bx: jnp.ndarray,
+    by: jnp.ndarray,
+    config: SLAMConfig,
+) -> jnp.ndarray:
+    """Squared distance (m²) from each endpoint to its matched mean hit point.
+
+    Args:
+      match: f32[H, W, 2] match table of one particle.
+      origin: f32[2].
+      x, y, cos_t, sin_t: f32[] the pose.
+      bx, by: f32[n_beams] endpoints in the sensor frame.
+    Returns:
+      f32[n_beams]; about NO_MATCH² (1e8) where no occupied cell is in the kernel.
+    """
+    h, w = config.map_shape
+    inv_res = 1.0 / config.resolution
+    ex = x + cos_t * bx - sin_t * by
+    ey = y + sin_t * bx + cos_t * by
+    j = jnp.clip(jnp.floor((ex - origin[0]) * inv_res), 0, w - 1).astype(jnp.int32)
+    i = jnp.clip(jnp.floor((ey - origin[1]) * inv_res), 0, h - 1).astype(jnp.int32)
+    m = match.reshape(h * w, 2)[i * w + j]
+    return (ex - m[:, 0]) ** 2 + (ey - m[:, 1]) ** 2
+
+
+def scan_score(d2: jnp.ndarray, usable: jnp.ndarray, params: SLAMParams) -> jnp.ndarray:
+    """gmapping score Σ exp(-d² / sigma) over usable beams (f32[])."""
+    return jnp.sum(jnp.where(usable, jnp.exp(-d2 / params.sigma), 0.0))
+
+
+def scan_likelihood(d2: jnp.ndarray, usable: jnp.ndarray, params: SLAMParams) -> jnp.ndarray:
+    """gmapping log-likelihood: Σ -d² / lsigma (matched) or null_likelihood / lsigma (f32[])."""
+    found = d2 < 0.25 * NO_MATCH**2
+    per_beam = jnp.where(found, -d2 / params.lsigma, params.null_likelihood / params.lsigma)
+    return jnp.sum(jnp.where(usable, per_beam, 0.0))
+
+
+def pose_score(match, origin, pose, bx, by, usable, params: SLAMParams, config: SLAMConfig) -> jnp.ndarray:
+    """Score of one pose f32[3] (see ``scan_score``)."""
+    d2 = endpoint_sq_distance(match, origin, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config)
+    return scan_score(d2, usable, params)
+
+
+def hill_climb(
+    match: jnp.ndarray,
+    origin: jnp.ndarray,
+    pose: jnp.ndarray,
+    bx: jnp.ndarray,
+    by: jnp.ndarray,
+    usable: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """gmapping's greedy optimisation of one particle's pose against its own map.
+
+    Args:
+      match: f32[H, W, 2] the particle's match table; origin: f32[2].
+      pose: f32[3] initial pose (the motion model's sample).
+      bx, by: f32[n_beams] endpoints in the sensor frame; usable: bool[n_beams].
+    Returns:
+      (pose f32[3], score f32[], evaluations i32[]) the optimised pose, its score and
+      how many poses were scored before convergence (gmapping's ``c_iterations``).
+    """
+    dxs = jnp.asarray(_MOVES_X, pose.dtype)
+    dys = jnp.asarray(_MOVES_Y, pose.dtype)
+    dts = jnp.asarray(_MOVES_T, pose.dtype)
+    score_many = jax.vmap(
+        lambda x, y, t: scan_score(
+            endpoint_sq_distance(match, origin, x, y, jnp.cos(t), jnp.sin(t), bx, by, config), usable, params
+        )
+    )
+
+    def body(_, carry):
+        x, y, t, current, best, ldelta, adelta, refinements, done, evaluations = carry
+        # gmapping: an iteration that did not improve halves the steps.
+        stalled = best >= current
+        refinements = refinements + stalled.astype(jnp.int32)
+        ldelta = jnp.where(stalled, 0.5 * ldelta, ldelta)
+        adelta = jnp.where(stalled, 0.5 * adelta, adelta)
+        best = current
+        cx, cy, ct = x + dxs * ldelta, y + dys * ldelta, t + dts * adelta
+        scores = score_many(cx, cy, ct)
+        k = jnp.argmax(scores)  # first of equal scores, as gmapping's sequential strict >
+        better = (scores[k] > current) & ~done
+        x, y, t = jnp.where(better, cx[k], x), jnp.where(better, cy[k], y), jnp.where(better, ct[k], t)
+        current = jnp.where(better, scores[k], current)
+        evaluations = evaluations + jnp.where(done, 0, 6)
+        # do { ... } while (currentScore > bestScore || refinement < optRecursiveIterations)
+        done = done | ~((current > best) | (refinements < params.max_halvings))
+        return x, y, t, current, best, ldelta, adelta, refinements, done, evaluations
+
+    start = pose_score(match, origin, pose, bx, by, usable, params, config)
+    init = (
+        pose[0],
+        pose[1],
+        pose[2],
+        start,
+        jnp.asarray(-1.0, start.dtype),
+        jnp.asarray(params.lstep, pose.dtype),
+        jnp.asarray(params.astep, pose.dtype),
+        jnp.zeros((), jnp.int32),
+        jnp.zeros((), bool),
+        jnp.ones((), jnp.int32),
+    )
+    x, y, t, current, *_, evaluations = jax.lax.fori_loop(0, config.matcher_iters, body, init)
+    return jnp.stack([x, y, t]), current, evaluations
