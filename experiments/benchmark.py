@@ -78,6 +78,41 @@ def raycast_section(rows: list[dict], machine: str, command: str) -> str:
     )
 
 
+def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, command: str) -> str:
+    lines = [
+        "| N envs | particles | beams | cells | matcher iters | SLAM grid | compile (s) | SLAM env-steps/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        h, w = r["map_shape"]
+        lines.append(
+            f"| {r['n_envs']:,} | {r['particles']} | {r['beams']} | {r['resolution']} m | {r['matcher_iters']} | "
+            f"{h}×{w} | {r['compile_s']:.2f} | {r['steps_per_s']:,.0f} |"
+        )
+    best = max(rows, key=lambda r: r["steps_per_s"])
+    out = [
+        "## SLAM (world + particle filter)",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine}  ",
+        f"Date: {datetime.date.today().isoformat()}",
+        "",
+        "One SLAM env-step = one world step (the reactive heuristic's action) plus one full filter",
+        "step for that environment: gmapping's motion model on every particle, the hill-climbing",
+        "scan matcher with its whole iteration budget, weights, resampling when due, Σ and the",
+        "criteria, and the map update. gmapping (C++, 5 particles) processes about 130 scans/s",
+        "on one core (docs: reference/anchors.md).",
+        "",
+        *lines,
+        "",
+        f"Best: {best['steps_per_s']:,.0f} SLAM env-steps/s at N = {best['n_envs']:,}.",
+    ]
+    if world_rows:
+        world = max(r["steps_per_s"] for r in world_rows if r["impl"] == "jax" and not r["coverage"])
+        out.append(f"Beside it, the world alone (same run, coverage off): {world:,.0f} env-steps/s.")
+    return "\n".join(out)
+
+
 def write_section(name: str, text: str) -> None:
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
@@ -92,7 +127,7 @@ def write_section(name: str, text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast"], help="which benchmark to run")
+    parser.add_argument("what", choices=["env", "raycast", "slam"], help="which benchmark to run")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
     parser.add_argument("--no-write", action="store_true", help="print only; leave docs/BENCHMARKS.md alone")
@@ -107,6 +142,15 @@ def main(argv: list[str] | None = None) -> int:
         else:
             rows = benchmark_env(args.map)
         text = env_section(rows, machine_info(), command)
+    elif args.what == "slam":
+        from activeslam.slam.benchmark import benchmark_slam
+
+        if args.quick:
+            rows, world = benchmark_slam((1,), args.map, steps=2, repeats=1), None
+        else:
+            rows = benchmark_slam((1, 16, 256), args.map, steps=10)
+            world = benchmark_env(args.map, sizes=(4096,), coverage_sizes=(), numpy_steps=50)
+        text = slam_section(rows, world, machine_info(), command)
     elif args.what == "raycast":
         text = raycast_section(raycast_accuracy(n_poses=30 if args.quick else 300), machine_info(), command)
     print(text)

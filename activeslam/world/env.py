@@ -27,8 +27,10 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
+from activeslam import slam as rbpf
 from activeslam.world.coverage import coverage_fraction, scan_fan
 from activeslam.world.maps import GridMap, MapData, to_map_data
 from activeslam.world.raycast import DEFAULT_ITERS, LONG_ITERS, beam_directions, cast_scan, obstacle_distance
@@ -49,6 +51,13 @@ class EnvConfig:
       coverage: track ground-truth coverage (the fan test costs more than the lidar).
       random_start: start each episode at a random free pose instead of the map's start.
       start_clearance: minimum obstacle distance (m) of a random start.
+      slam: carry a particle filter (``activeslam.slam``) in the state; ``info`` then
+        reports its ``sigma`` (3x3), every criterion, ``n_eff`` and ``resampled``.
+      slam_particles, slam_matcher_iters, slam_free_samples: the filter's shapes
+        (``SLAMConfig``). Its grid covers the world map plus 0.5 m at the map's own
+        resolution (the filter knows the world's extent, not its walls).
+      reward: "extrinsic" (R_F, Eq. 11) or "aug" (R_aug, Eq. 12, needs ``slam``).
+      criterion: f of R_aug: "d" (paper), "a", "t", "e" or "entropy".
     """
 
     n_beams: int = 100
@@ -58,6 +67,12 @@ class EnvConfig:
     coverage: bool = True
     random_start: bool = False
     start_clearance: float = 0.3
+    slam: bool = False
+    slam_particles: int = 5
+    slam_matcher_iters: int = 18
+    slam_free_samples: int = 16
+    reward: str = "extrinsic"
+    criterion: str = "d"
 
     def __post_init__(self):
         if self.n_beams < 2:
@@ -66,6 +81,30 @@ class EnvConfig:
             raise ValueError(f"fov must be in (0, 2 pi] radians, got {self.fov}")
         if self.n_substeps < 1 or self.ray_iters < 1:
             raise ValueError("n_substeps and ray_iters must be >= 1")
+        if self.reward not in ("extrinsic", "aug"):
+            raise ValueError(f"reward must be 'extrinsic' or 'aug', got {self.reward!r}")
+        if self.criterion not in CRITERION_KEYS:
+            raise ValueError(f"criterion must be one of {sorted(CRITERION_KEYS)}, got {self.criterion!r}")
+        if self.reward == "aug" and not self.slam:
+            raise ValueError("reward='aug' (Eq. 12) needs the filter's covariance: set slam=True")
+
+    def slam_config(self, map_shape: tuple[int, int]) -> rbpf.SLAMConfig:
+        """The filter's static config for a world map of ``map_shape`` cells."""
+        margin = int(math.ceil(_SLAM_MARGIN_CELLS))
+        h, w = (8 * int(math.ceil((n + 2 * margin) / 8)) for n in map_shape)
+        return rbpf.SLAMConfig(
+            n_particles=self.slam_particles,
+            n_beams=self.n_beams,
+            map_shape=(h, w),
+            matcher_iters=self.slam_matcher_iters,
+            n_free_samples=self.slam_free_samples,
+        )
+
+
+# The criterion names of EnvConfig -> the keys of the filter's info (Eq. 1-5).
+CRITERION_KEYS = {"t": "t_opt", "a": "a_opt", "d": "d_opt", "e": "e_opt", "entropy": "entropy"}
+# The SLAM grid's margin around the world map, in cells of the map (0.5 m at 5 cm).
+_SLAM_MARGIN_CELLS = 10
 
 
 @struct.dataclass
@@ -99,6 +138,9 @@ class EnvParams:
     reward_turn: float = -0.05  # Eq. 11, omega != 0
     max_steps: int = 500
     success_coverage: float = 0.95
+    eta: float = 0.01  # Eq. 12 scale of the uncertainty term (paper Table 2)
+    # The particle filter's constants (gmapping's; used when EnvConfig.slam).
+    filter: rbpf.SLAMParams = struct.field(default_factory=rbpf.SLAMParams)
 
 
 @struct.dataclass
@@ -111,6 +153,8 @@ class EnvState:
       time: i32[] decisions taken this episode.
       swept: bool[H, W] cells seen this episode (bool[1, 1] when coverage is off).
       coverage: f32[] fraction of reachable free cells swept.
+      slam: the particle filter (``activeslam.slam.FilterState``) when EnvConfig.slam,
+        else None.
     """
 
     pose: jnp.ndarray
@@ -118,6 +162,7 @@ class EnvState:
     time: jnp.ndarray
     swept: jnp.ndarray
     coverage: jnp.ndarray
+    slam: rbpf.FilterState | None = None
 
 
 class ActiveSLAMEnv:
@@ -129,7 +174,10 @@ class ActiveSLAMEnv:
     ``terminated`` is a collision (reward -100); ``truncated`` is the 500-decision limit,
     through which a learner should bootstrap. ``info`` holds ``pose``, ``odom_pose``,
     ``odom_delta`` (the odometry increment the SLAM sees), ``coverage``, ``collision``,
-    ``success``, ``extrinsic_reward`` and ``time``. Actions are indices into
+    ``success``, ``extrinsic_reward`` (R_F, also under R_aug) and ``time``; with
+    ``slam=True`` also ``sigma`` (f32[3, 3]), ``slam_pose`` (the filter's mean), ``n_eff``,
+    ``resampled`` and every criterion (``d_opt``, ``a_opt``, ``t_opt``, ``e_opt``,
+    ``entropy``). Actions are indices into
     ``params.actions``; being jitted, ``step`` cannot raise on an out-of-range index (JAX
     clamps it), so validate actions outside (the Gymnasium adapter does).
     """
@@ -159,22 +207,32 @@ class ActiveSLAMEnv:
         if isinstance(map, GridMap):
             map.validate_start()
             map = to_map_data(map)
+        if self.config.slam:
+            resolutions = np.unique(np.asarray(map.resolution))
+            if not np.allclose(resolutions, rbpf.SLAMConfig().resolution, rtol=0, atol=1e-6):
+                raise ValueError(
+                    f"slam=True needs maps at the filter's {rbpf.SLAMConfig().resolution} m resolution, "
+                    f"got {resolutions.tolist()}"
+                )
         fields = {f.name for f in dataclasses.fields(EnvParams)}
         unknown = set(overrides) - fields
         if unknown:
             raise TypeError(f"unknown environment parameter(s) {sorted(unknown)}; valid: {sorted(fields - {'map'})}")
         defaults = EnvParams(map=map, start_ranges=jnp.zeros(()), start_swept=jnp.zeros(()), start_logits=jnp.zeros(()))
         base = defaults.replace(**overrides)
+        if "filter" not in overrides:
+            # The filter treats readings at the lidar's max range as no return.
+            r = base.lidar_max_range
+            base = base.replace(filter=base.filter.replace(max_range=r, usable_range=r, free_range=r))
         batched = map.occupancy.ndim == 3
         ranges, swept, logits = (self._derive_batched if batched else self._derive)(map, base)
         derived = {"map": map, "start_ranges": ranges, "start_swept": swept, "start_logits": logits}
         if batched:
             # Every other leaf gets the batch axis too, so the params vmap with in_axes=0.
             n = map.occupancy.shape[0]
+            batch = lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x))  # noqa: E731
             rest = {
-                f.name: jnp.broadcast_to(jnp.asarray(getattr(base, f.name)), (n,) + jnp.shape(getattr(base, f.name)))
-                for f in dataclasses.fields(EnvParams)
-                if f.name not in derived
+                f.name: jax.tree.map(batch, getattr(base, f.name)) for f in dataclasses.fields(EnvParams) if f.name not in derived
             }
             return EnvParams(**derived, **rest)
         return base.replace(**derived)
@@ -200,6 +258,19 @@ class ActiveSLAMEnv:
 
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jnp.ndarray, EnvState]:
+        k_world, k_slam = jax.random.split(key)
+        obs, state = self.reset_world(k_world, params)
+        if self.config.slam:
+            scfg = self.config.slam_config(params.map.occupancy.shape)
+            filt = rbpf.reset_filter(k_slam, scfg, params.filter, state.pose, self._slam_origin(params), obs, self.beam_angles)
+            state = state.replace(slam=filt)
+        return obs, state
+
+    def _slam_origin(self, params: EnvParams) -> jnp.ndarray:
+        return params.map.origin - _SLAM_MARGIN_CELLS * params.map.resolution
+
+    def reset_world(self, key: jax.Array, params: EnvParams) -> tuple[jnp.ndarray, EnvState]:
+        """``reset`` without the filter (``state.slam`` is None): what auto-reset needs."""
         cfg = self.config
         k_obs, k_start = jax.random.split(key)
         m = params.map
@@ -226,7 +297,7 @@ class ActiveSLAMEnv:
         self, key: jax.Array, state: EnvState, action: int | jnp.ndarray, params: EnvParams
     ) -> tuple[jnp.ndarray, EnvState, jnp.ndarray, jnp.ndarray, jnp.ndarray, dict]:
         cfg = self.config
-        k_act, k_obs, k_odom = jax.random.split(key, 3)
+        k_act, k_obs, k_odom, k_slam = jax.random.split(key, 4)
         command = params.actions[action]
         gain = 1.0 + params.actuation_noise_std * jax.random.normal(k_act, (2,))
         v, omega = command[0] * gain[0], command[1] * gain[1]
@@ -247,13 +318,30 @@ class ActiveSLAMEnv:
             swept, coverage = state.swept, state.coverage
 
         # Eq. 11 on the commanded angular velocity.
-        reward = jnp.where(
+        extrinsic = jnp.where(
             collision, params.reward_collision, jnp.where(command[1] == 0, params.reward_forward, params.reward_turn)
         )
+        reward = extrinsic
+        slam_info = {}
+        filt = None
+        if cfg.slam:
+            scfg = cfg.slam_config(params.map.occupancy.shape)
+            filt, full = rbpf.filter_step(k_slam, state.slam, odom_delta, obs, self.beam_angles, params.filter, scfg)
+            slam_info = {
+                "sigma": full["sigma"],
+                "slam_pose": full["mu"],
+                "n_eff": full["n_eff"],
+                "resampled": full["resampled"],
+                **{k: full[k] for k in CRITERION_KEYS.values()},
+            }
+            if cfg.reward == "aug":
+                # Eq. 12: the uncertainty term on non-collision steps only.
+                f = full[CRITERION_KEYS[cfg.criterion]]
+                reward = jnp.where(collision, extrinsic, extrinsic + jnp.tanh(params.eta / f))
         time = state.time + 1
         terminated = collision
         truncated = (time >= params.max_steps) & ~collision
-        new_state = EnvState(pose=pose, odom_pose=odom_pose, time=time, swept=swept, coverage=coverage)
+        new_state = EnvState(pose=pose, odom_pose=odom_pose, time=time, swept=swept, coverage=coverage, slam=filt)
         info = {
             "pose": pose,
             "odom_pose": odom_pose,
@@ -261,8 +349,9 @@ class ActiveSLAMEnv:
             "coverage": coverage,
             "collision": collision,
             "success": coverage > params.success_coverage,
-            "extrinsic_reward": reward,
+            "extrinsic_reward": extrinsic,
             "time": time,
+            **slam_info,
         }
         return obs, new_state, reward, terminated, truncated, info
 
@@ -291,7 +380,8 @@ class AutoResetWrapper:
 
     The returned observation and state are the new episode's; ``info["final_obs"]``
     keeps the last observation of the ended episode (bootstrap from it on truncation).
-    Resets are cheap at a fixed start (the start scan is cached in the params).
+    Resets are cheap at a fixed start (the start scan is cached in the params); with
+    the filter on, only the maps of the finished episodes are cleared.
     """
 
     def __init__(self, env: ActiveSLAMEnv):
@@ -304,11 +394,19 @@ class AutoResetWrapper:
         return self.env.reset(key, params)
 
     def step(self, key, state, action, params):
-        k_step, k_reset = jax.random.split(key)
+        k_step, k_reset, k_slam = jax.random.split(key, 3)
         obs, next_state, reward, terminated, truncated, info = self.env.step(k_step, state, action, params)
-        reset_obs, reset_state = self.env.reset(k_reset, params)
+        reset_obs, reset_state = self.env.reset_world(k_reset, params)
         done = terminated | truncated
-        next_state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
+        world = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state.replace(slam=None))
+        if self.env.config.slam:
+            # Clears only the maps of finished episodes: a select over every particle map
+            # of the batch would cost more than the filter step itself.
+            scfg = self.env.config.slam_config(params.map.occupancy.shape)
+            filt = rbpf.reset_where(
+                k_slam, done, next_state.slam, reset_state.pose, reset_obs, self.env.beam_angles, params.filter, scfg
+            )
+            world = world.replace(slam=filt)
         info = dict(info, final_obs=obs)
         obs = jnp.where(done, reset_obs, obs)
-        return obs, next_state, reward, terminated, truncated, info
+        return obs, world, reward, terminated, truncated, info
