@@ -34,7 +34,7 @@ _NUDGE_CELLS = 2e-3
 
 # Iterations per ray: enough for >= 99.9 % of beams to reach their hit exactly in the
 # built-in worlds (measured in tests/world/test_raycast.py).
-DEFAULT_ITERS = 48
+DEFAULT_ITERS = 32
 # Budget for scans computed once and cached (the start scan of a map): enough for any
 # beam of the built-in worlds, including ones grazing a diagonal wall for 40 rows.
 LONG_ITERS = 256

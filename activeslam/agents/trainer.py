@@ -1,0 +1,409 @@
+"""The fused trainer: a whole training run as jitted ``lax.scan`` chunks, vmapped over runs.
+
+A *run* is one learner (a seed, or a variant of the same shapes) with its ``num_envs``
+environments. Every piece of a run's state is in one :class:`RunState` pytree, so a chunk
+is a pure function ``RunState[R] -> (RunState[R], StepLog[R, T])`` compiled once and
+called by a host loop (progress, evaluation, checkpoints: see :mod:`experiment`).
+Runs are independent and each stops learning once it has completed ``episodes``
+episodes (later steps of its chunk are no-ops), so a run's numbers depend on its seed
+only: not on the other runs vmapped beside it, nor on the chunk length, nor on devices.
+
+The batch of runs is sharded over the available devices (``jax.sharding``): along the run
+axis when the device count divides it (no communication at all), else along the
+environment axis when it divides that, else replicated.
+
+Example (CartPole)::
+
+    from activeslam.agents import DQN, Trainer, TrainConfig, dqn_config
+    from activeslam.agents.envs import CartPole
+    env = CartPole()
+    agent = DQN(dqn_config("d3qn", init="random"), env.num_actions)
+    trainer = Trainer(env, env.default_params, agent, TrainConfig(episodes=200))
+    runs = trainer.init(jax.random.split(jax.random.key(0), 3))   # 3 seeds
+    runs, logs = trainer.run_chunk(runs)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from activeslam.agents.schedules import linear_epsilon
+from activeslam.agents.types import Transition
+
+
+class AutoReset:
+    """Auto-reset for any gymnax-style env: a new episode starts inside ``step`` when the old
+    one terminates or truncates; ``info["final_obs"]`` keeps the ended episode's last
+    observation (the learner's s′, bootstrapped from on truncation)."""
+
+    def __init__(self, env: Any):
+        self.env = env
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def reset(self, key, params):
+        return self.env.reset(key, params)
+
+    def step(self, key, state, action, params):
+        k_step, k_reset = jax.random.split(key)
+        obs, next_state, reward, terminated, truncated, info = self.env.step(k_step, state, action, params)
+        reset_obs, reset_state = self.env.reset(k_reset, params)
+        done = terminated | truncated
+        next_state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
+        info = dict(info, final_obs=obs)
+        return jnp.where(done, reset_obs, obs), next_state, reward, terminated, truncated, info
+
+
+def auto_reset(env: Any) -> Any:
+    """The world's own wrapper for the lidar world (it knows how to reset the SLAM cheaply),
+    :class:`AutoReset` for any other env."""
+    from activeslam.world.env import ActiveSLAMEnv, AutoResetWrapper
+
+    return AutoResetWrapper(env) if isinstance(env, ActiveSLAMEnv) else AutoReset(env)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static configuration of a training run (per run: one seed or variant).
+
+    Attributes:
+      episodes: episodes each run completes (paper: 500).
+      num_envs: environments per run, stepped in lockstep (paper: 1).
+      chunk_steps: environment steps per jitted chunk (each step steps every env once).
+      epsilon_start, epsilon_end, exploration_episodes: ε-greedy, linear over the run's first
+        ``exploration_episodes`` completed episodes (paper: 1 → 0.02 over 50).
+      eval_episodes: greedy episodes per run in :meth:`Trainer.evaluate`.
+      eval_steps: steps of a greedy episode (the env's own limit truncates it first).
+    """
+
+    episodes: int = 500
+    num_envs: int = 1
+    chunk_steps: int = 5000
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.02
+    exploration_episodes: float = 50
+    eval_episodes: int = 10
+    eval_steps: int = 500
+
+    def __post_init__(self):
+        for name in ("episodes", "num_envs", "chunk_steps", "eval_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
+            raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
+
+
+@struct.dataclass
+class RunState:
+    """The whole carry of one run (what a checkpoint holds).
+
+    Fields:
+      agent: the learner's state (parameters, target, optimiser, replay, counters).
+      env_state: the environments' states, leaves [E, ...].
+      obs: f32[E, *obs_shape] current observations.
+      key: u32[2] the run's PRNG key data.
+      episodes: i32[] episodes completed.
+      env_steps: i32[] environment steps taken (all envs).
+      ep_return: f32[E] return so far of each env's current episode (env reward).
+      ep_learn_return: f32[E] the same for the reward the learner sees (reward hook).
+      ep_length: i32[E] steps so far of each current episode.
+    """
+
+    agent: Any
+    env_state: Any
+    obs: jnp.ndarray
+    key: jnp.ndarray
+    episodes: jnp.ndarray
+    env_steps: jnp.ndarray
+    ep_return: jnp.ndarray
+    ep_learn_return: jnp.ndarray
+    ep_length: jnp.ndarray
+
+
+@struct.dataclass
+class StepLog:
+    """What one step of a chunk reports (stacked to [T, ...] by the scan).
+
+    ``done`` marks an episode ending at this step (on an active run); the ``ep_*`` fields are
+    then that episode's totals. ``success`` is ``info["success"]`` where the env gives it.
+    """
+
+    done: jnp.ndarray  # bool[E]
+    ep_return: jnp.ndarray  # f32[E]
+    ep_learn_return: jnp.ndarray  # f32[E]
+    ep_length: jnp.ndarray  # i32[E]
+    terminated: jnp.ndarray  # bool[E]
+    success: jnp.ndarray  # bool[E]
+    active: jnp.ndarray  # bool[]
+    epsilon: jnp.ndarray  # f32[]
+    loss: jnp.ndarray  # f32[]
+    q: jnp.ndarray  # f32[]
+    updated: jnp.ndarray  # bool[]
+
+
+RewardFn = Callable[[jnp.ndarray, dict], jnp.ndarray]
+
+
+class Trainer:
+    """Fused, vmapped, sharded training of ``agent`` on any gymnax-style ``env``.
+
+    Args:
+      env: ``reset(key, params) -> (obs, state)`` and ``step(key, state, action, params) ->
+        (obs, state, reward, terminated, truncated, info)``, with ``num_actions``; not
+        auto-resetting (the trainer wraps it).
+      env_params: its params (shared by all runs).
+      agent: an :class:`~activeslam.agents.types.Agent`.
+      config: :class:`TrainConfig`.
+      eval_env, eval_params: what :meth:`evaluate` runs greedily (default: ``env``); e.g. the
+        same world with ground-truth coverage on, which training does not need.
+      reward_fn: ``(reward f32[E], info) -> f32[E]``, the reward the learner optimises
+        (default: the env's). Returns are logged for both.
+      init_policy: ``obs -> i32[] action``: pre-train the agent on it (``agent.pretrain``).
+      devices: devices to shard over (default: all).
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        env_params: Any,
+        agent: Any,
+        config: TrainConfig,
+        *,
+        eval_env: Any = None,
+        eval_params: Any = None,
+        reward_fn: RewardFn | None = None,
+        init_policy: Callable[[jnp.ndarray], jnp.ndarray] | None = None,
+        devices: list | None = None,
+    ):
+        self.env = env
+        self.train_env = auto_reset(env)
+        self.env_params = env_params
+        self.agent = agent
+        self.config = config
+        self.eval_env = eval_env if eval_env is not None else env
+        self.eval_params = eval_params if eval_params is not None else env_params
+        self.reward_fn = reward_fn
+        self.init_policy = init_policy
+        self.devices = list(devices) if devices is not None else jax.devices()
+        self.mesh = Mesh(np.asarray(self.devices), ("d",))
+        self._chunk_fns: dict = {}
+        self._eval_fns: dict = {}
+        self._init_fn = None
+
+    # ------------------------------------------------------------------ init
+    def _init_run(self, key: jax.Array, hyper: Any):
+        cfg = self.config
+        k_agent, k_pre, k_reset, k_run = jax.random.split(key, 4)
+        obs, env_state = jax.vmap(self.train_env.reset, in_axes=(0, None))(
+            jax.random.split(k_reset, cfg.num_envs), self.env_params
+        )
+        agent_state = self.agent.init(k_agent, obs[0], hyper)
+        metrics = {}
+        if self.init_policy is not None:
+            agent_state, metrics = self.agent.pretrain(agent_state, k_pre, self.env, self.env_params, self.init_policy)
+        e = cfg.num_envs
+        run = RunState(
+            agent=agent_state,
+            env_state=env_state,
+            obs=obs.astype(jnp.float32),
+            key=jax.random.key_data(k_run),
+            episodes=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32),
+            ep_return=jnp.zeros(e, jnp.float32),
+            ep_learn_return=jnp.zeros(e, jnp.float32),
+            ep_length=jnp.zeros(e, jnp.int32),
+        )
+        return run, metrics
+
+    def stack_hypers(self, hypers: list | None, n: int) -> Any:
+        """A batch of ``n`` per-run hyper-parameter pytrees (the agent's default if None)."""
+        if hypers is None:
+            hypers = [self.agent.hyper()] * n
+        if len(hypers) != n:
+            raise ValueError(f"{len(hypers)} hyper-parameter sets for {n} runs")
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
+
+    def init(self, keys: jax.Array, hypers: list | None = None) -> tuple[RunState, dict]:
+        """Initial states of ``len(keys)`` runs (one typed PRNG key each) and the pre-training
+        metrics (arrays [R]); ``hypers`` optionally gives each run its own agent hyper-parameters."""
+        batch = self.stack_hypers(hypers, keys.shape[0])
+        if self._init_fn is None:
+            self._init_fn = jax.jit(jax.vmap(self._init_run))
+        runs, metrics = self._init_fn(keys, batch)
+        return self.shard(runs), metrics
+
+    def abstract_runs(self, n_runs: int, hypers: list | None = None) -> RunState:
+        """Shapes, dtypes and shardings of ``n_runs`` runs, without computing them (for restore)."""
+        keys = jax.random.split(jax.random.key(0), n_runs)
+        shapes, _ = jax.eval_shape(jax.vmap(self._init_run), keys, self.stack_hypers(hypers, n_runs))
+        shardings = self.shardings(shapes)
+        return jax.tree.map(lambda s, sh: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sh), shapes, shardings)
+
+    # ------------------------------------------------------------------ sharding
+    def shardings(self, runs: RunState) -> RunState:
+        """A NamedSharding per leaf: the run axis over devices if it divides, else the env axis."""
+        n_dev = len(self.devices)
+        n_runs = runs.episodes.shape[0]
+        replicated = NamedSharding(self.mesh, PartitionSpec())
+        if n_dev == 1:
+            return jax.tree.map(lambda _: replicated, runs)
+        if n_runs % n_dev == 0:
+            by_run = NamedSharding(self.mesh, PartitionSpec("d"))
+            return jax.tree.map(lambda _: by_run, runs)
+        if self.config.num_envs % n_dev == 0:
+            by_env = NamedSharding(self.mesh, PartitionSpec(None, "d"))
+            env_fields = ("env_state", "obs", "ep_return", "ep_learn_return", "ep_length")
+            return runs.replace(
+                **{f: jax.tree.map(lambda _: replicated, getattr(runs, f)) for f in ("agent", "key", "episodes", "env_steps")},
+                **{f: jax.tree.map(lambda _: by_env, getattr(runs, f)) for f in env_fields},
+            )
+        return jax.tree.map(lambda _: replicated, runs)
+
+    def shard(self, runs: RunState) -> RunState:
+        return jax.device_put(runs, self.shardings(runs))
+
+    # ------------------------------------------------------------------ one step
+    def _step(self, run: RunState, _) -> tuple[RunState, StepLog]:
+        cfg = self.config
+        e = cfg.num_envs
+        active = run.episodes < cfg.episodes
+        key, k_act, k_env, k_learn = jax.random.split(jax.random.wrap_key_data(run.key), 4)
+        epsilon = linear_epsilon(run.episodes, cfg.epsilon_start, cfg.epsilon_end, cfg.exploration_episodes)
+        action = self.agent.act(run.agent, run.obs, k_act, epsilon)
+        obs, env_state, reward, terminated, truncated, info = jax.vmap(self.train_env.step, in_axes=(0, 0, 0, None))(
+            jax.random.split(k_env, e), run.env_state, action, self.env_params
+        )
+        reward = reward.astype(jnp.float32)
+        learn_reward = self.reward_fn(reward, info).astype(jnp.float32) if self.reward_fn is not None else reward
+        transition = Transition(
+            obs=run.obs,
+            action=action,
+            reward=learn_reward,
+            next_obs=info["final_obs"].astype(jnp.float32),
+            terminated=terminated,
+        )
+        progress = run.episodes.astype(jnp.float32) / cfg.episodes
+        agent_state, metrics = self.agent.learn(run.agent, transition, k_learn, progress, active)
+
+        done = terminated | truncated
+        ep_return = run.ep_return + reward
+        ep_learn_return = run.ep_learn_return + learn_reward
+        ep_length = run.ep_length + 1
+        success = info["success"] if "success" in info else jnp.zeros(e, bool)
+        log = StepLog(
+            done=done & active,
+            ep_return=ep_return,
+            ep_learn_return=ep_learn_return,
+            ep_length=ep_length,
+            terminated=terminated,
+            success=success,
+            active=active,
+            epsilon=epsilon,
+            loss=metrics["loss"],
+            q=metrics["q"],
+            updated=metrics["updated"],
+        )
+        keep = lambda new, old: jax.tree.map(  # noqa: E731
+            lambda n, o: jnp.where(active.reshape((1,) * n.ndim) if n.ndim else active, n, o), new, old
+        )
+        new = RunState(
+            agent=agent_state,  # masked inside learn()
+            env_state=keep(env_state, run.env_state),
+            obs=keep(obs.astype(jnp.float32), run.obs),
+            key=jnp.where(active, jax.random.key_data(key), run.key),
+            episodes=run.episodes + jnp.where(active, done.sum(), 0).astype(jnp.int32),
+            env_steps=run.env_steps + jnp.where(active, e, 0).astype(jnp.int32),
+            ep_return=keep(jnp.where(done, 0.0, ep_return), run.ep_return),
+            ep_learn_return=keep(jnp.where(done, 0.0, ep_learn_return), run.ep_learn_return),
+            ep_length=keep(jnp.where(done, 0, ep_length), run.ep_length),
+        )
+        return new, log
+
+    def _chunk(self, run: RunState, steps: int) -> tuple[RunState, StepLog]:
+        return jax.lax.scan(self._step, run, None, length=steps)
+
+    def run_chunk(self, runs: RunState, steps: int | None = None) -> tuple[RunState, StepLog]:
+        """Advance every run by ``steps`` (default ``chunk_steps``) env steps; logs are [R, T, ...]."""
+        steps = steps or self.config.chunk_steps
+        if steps not in self._chunk_fns:
+            shardings = self.shardings(runs)
+            self._chunk_fns[steps] = jax.jit(
+                jax.vmap(lambda r: self._chunk(r, steps)), in_shardings=(shardings,), out_shardings=(shardings, None)
+            )
+        return self._chunk_fns[steps](runs)
+
+    def done(self, runs: RunState) -> bool:
+        return bool(np.all(np.asarray(runs.episodes) >= self.config.episodes))
+
+    # ------------------------------------------------------------------ evaluation
+    def _eval_episode(self, agent_state: Any, key: jax.Array) -> dict:
+        env, params = self.eval_env, self.eval_params
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = env.reset(k_reset, params)
+
+        def step(carry, k):
+            obs, state, alive, ret, length, success, collided = carry
+            action = self.agent.greedy_action(agent_state, obs[None].astype(jnp.float32))[0]
+            obs, state, reward, terminated, truncated, info = env.step(k, state, action, params)
+            ret = ret + jnp.where(alive, reward, 0.0)
+            length = length + alive.astype(jnp.int32)
+            success = jnp.where(alive, info["success"] if "success" in info else False, success)
+            collided = collided | (alive & terminated)
+            alive = alive & ~terminated & ~truncated
+            return (obs, state, alive, ret, length, success, collided), None
+
+        init = (obs, state, jnp.array(True), jnp.zeros(()), jnp.zeros((), jnp.int32), jnp.array(False), jnp.array(False))
+        (_, _, _, ret, length, success, collided), _ = jax.lax.scan(
+            step, init, jax.random.split(k_steps, self.config.eval_steps)
+        )
+        return {"return": ret, "length": length, "success": success, "collision": collided}
+
+    def evaluate(self, runs: RunState, key: jax.Array, episodes: int | None = None) -> dict:
+        """Greedy episodes of every run on ``eval_env``: a dict of numpy arrays [R, episodes]
+        (``return``, ``length``, ``success``, ``collision``). Each run uses ``fold_in(key, r)``."""
+        n = episodes or self.config.eval_episodes
+        if n not in self._eval_fns:
+
+            def per_run(agent_state, k):
+                return jax.vmap(lambda kk: self._eval_episode(agent_state, kk))(jax.random.split(k, n))
+
+            self._eval_fns[n] = jax.jit(jax.vmap(per_run))
+        n_runs = runs.episodes.shape[0]
+        keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_runs))
+        out = self._eval_fns[n](runs.agent, keys)
+        return {k: np.asarray(v) for k, v in out.items()}
+
+
+def episodes_from_logs(logs: StepLog, env_steps_before: np.ndarray, num_envs: int, step_before: int = 0) -> list[dict]:
+    """Per-run lists of finished episodes in order, from a chunk's logs [R, T, ...].
+
+    Returns one dict of numpy arrays per run: ``return``, ``learn_return``, ``length``,
+    ``terminated``, ``success``, ``env_steps`` (the run's env steps when it ended),
+    ``step`` (the lockstep step of the program, ``step_before + t + 1``), ``epsilon``.
+    """
+    logs = jax.tree.map(np.asarray, logs)
+    out = []
+    for r in range(logs.done.shape[0]):
+        t, e = np.nonzero(logs.done[r])  # row-major: by step, then env
+        steps = env_steps_before[r] + np.cumsum(logs.active[r]) * num_envs
+        out.append(
+            {
+                "return": logs.ep_return[r][t, e],
+                "learn_return": logs.ep_learn_return[r][t, e],
+                "length": logs.ep_length[r][t, e],
+                "terminated": logs.terminated[r][t, e],
+                "success": logs.success[r][t, e],
+                "env_steps": steps[t],
+                "step": step_before + t + 1,
+                "epsilon": logs.epsilon[r][t],
+            }
+        )
+    return out

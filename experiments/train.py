@@ -1,0 +1,98 @@
+"""Train the paper's learners on the lidar world: ``python -m experiments.train [flags]``.
+
+With no flags: a short D3QN run in env1 (100 episodes, 2 seeds, about 1-2 minutes on two
+CPU cores) that prints its summary table. The paper's experiment is
+``python -m experiments.train --agent d3qn --map env1 --episodes 500 --seeds 5``.
+See ``--help``; the library behind it is :mod:`activeslam.agents.experiment`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+DEFAULTS = dict(agent="d3qn", reward="extrinsic", map="env1", episodes=100, seeds=2, seed=0, preset="paper",
+                loss="mse", eval_episodes=10, eval_every=1, checkpoint_every=50)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.train",
+        description="Train Q-learning, DQN, DDQN or D3QN (Placed & Castellanos 2020) on a lidar world, "
+        "fused in JAX and vmapped over seeds. Writes CSV and TensorBoard metrics, orbax checkpoints and a "
+        "summary table (greedy success rate, steps, extrinsic return) to --workdir.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    a = p.add_argument
+    a("--agent", default=None, help=f"qlearning | dqn | ddqn | d3qn; agents of one shape may share a program: "
+      f"dqn,ddqn (default {DEFAULTS['agent']})")
+    a("--reward", default=None, help=f"extrinsic (R_F, Eq. 11) | aug (R_aug, Eq. 12; needs the SLAM, not yet available) "
+      f"(default {DEFAULTS['reward']})")
+    a("--criterion", default=None, help="uncertainty criterion f of R_aug: d | a | t | e | entropy "
+      "(only with --reward aug; default d, entropy for qlearning)")
+    a("--map", default=None, help=f"built-in map name (env1, env2, env3, round) or a map file path "
+      f"(ROS YAML, PNG, JSON) (default {DEFAULTS['map']})")
+    a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")
+    a("--seeds", type=int, default=None, help=f"seeds, trained side by side in one vmapped program "
+      f"(default {DEFAULTS['seeds']}; paper 5)")
+    a("--seed", type=int, default=None, help=f"first seed; runs use seed, seed+1, ... (default {DEFAULTS['seed']})")
+    a("--workdir", default=None, help="output directory (default runs/<agent>_<map>_<time>); must not hold a run "
+      "unless --resume")
+    a("--preset", default=None, help="paper: one env per learner, one update per step, Table 2 | scaled: "
+      "1024 envs per learner, bigger buffer and batch, --updates-per-step updates per step "
+      f"(default {DEFAULTS['preset']})")
+    a("--num-envs", type=int, default=None, help="environments per learner (scaled preset only; default 1024)")
+    a("--updates-per-step", type=int, default=None, help="gradient updates per env step (default: 1 paper, 4 scaled)")
+    a("--init", default=None, help="deep agents' initialisation: heuristic (pre-trained on the reactive lidar "
+      "heuristic, the paper's non-random initialisation) | random (default heuristic)")
+    a("--loss", default=None, help=f"TD loss of the deep agents: mse (Eq. 9) | huber (default {DEFAULTS['loss']})")
+    a("--chunk-steps", type=int, default=None, help="env steps per jitted chunk (one progress update, one "
+      "greedy evaluation) (default 10000 paper, 200 scaled)")
+    a("--eval-episodes", type=int, default=None, help=f"greedy episodes per run in the final evaluation "
+      f"(default {DEFAULTS['eval_episodes']})")
+    a("--eval-every", type=int, default=None, help=f"a one-episode greedy evaluation every N chunks, 0 never "
+      f"(default {DEFAULTS['eval_every']})")
+    a("--checkpoint-every", type=int, default=None, help=f"checkpoint every N episodes (default "
+      f"{DEFAULTS['checkpoint_every']})")
+    a("--resume", action="store_true", help="continue the killed run in --workdir from its latest checkpoint "
+      "(other flags, if given, must match it)")
+    a("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    given = {k: v for k, v in vars(args).items() if v is not None and k not in ("workdir", "resume", "no_progress")}
+    from activeslam.agents.experiment import ConfigError, ExperimentConfig, check_workdir, load_config
+
+    try:
+        if args.resume:
+            if args.workdir is None:
+                raise ConfigError("--resume needs --workdir (the run to continue)")
+            if not os.path.exists(os.path.join(args.workdir, "config.json")):
+                raise ConfigError(f"--resume: {args.workdir} holds no run to resume")
+            stored = load_config(args.workdir)
+            config = ExperimentConfig(**{**stored.to_json(), **given})
+        else:
+            config = ExperimentConfig(**{**DEFAULTS, **given})
+        config.validate()
+        workdir = args.workdir or os.path.join(
+            "runs", f"{config.agent.replace(',', '+')}_{os.path.splitext(os.path.basename(config.map))[0]}_"
+            f"{time.strftime('%Y%m%d-%H%M%S')}"
+        )
+        check_workdir(config, workdir, args.resume)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    from activeslam.agents.experiment import run_experiment
+
+    print(f"training {config.agent} in {config.map}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
+    run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)
+    print(f"metrics, checkpoints and summary in {workdir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""The pure-JAX CartPole-v1 against Gymnasium's equations, and the learner solving it (slow)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from activeslam.agents.envs import CartPole
+from activeslam.agents.envs.cartpole import CartPoleState
+
+
+def gymnasium_step(s, action):
+    """Gymnasium 1.0 CartPoleEnv.step (euler), written out."""
+    x, x_dot, theta, theta_dot = s
+    force = 10.0 if action == 1 else -10.0
+    cos, sin = math.cos(theta), math.sin(theta)
+    temp = (force + 0.05 * theta_dot**2 * sin) / 1.1
+    theta_acc = (9.8 * sin - cos * temp) / (0.5 * (4.0 / 3.0 - 0.1 * cos**2 / 1.1))
+    x_acc = temp - 0.05 * theta_acc * cos / 1.1
+    return (x + 0.02 * x_dot, x_dot + 0.02 * x_acc, theta + 0.02 * theta_dot, theta_dot + 0.02 * theta_acc)
+
+
+def test_dynamics_match_gymnasium():
+    env = CartPole()
+    params = env.default_params
+    rng = np.random.default_rng(0)
+    step = jax.jit(env.step)
+    for _ in range(20):
+        s = tuple(rng.uniform(-0.2, 0.2, 4))
+        a = int(rng.integers(2))
+        state = CartPoleState(*[jnp.float32(v) for v in s], time=jnp.int32(0))
+        obs, _, reward, terminated, truncated, _ = step(jax.random.key(0), state, a, params)
+        np.testing.assert_allclose(obs, gymnasium_step(s, a), rtol=1e-5, atol=1e-6)
+        assert float(reward) == 1.0 and not bool(truncated)
+
+
+def test_reset_termination_and_time_limit():
+    env = CartPole()
+    params = env.default_params
+    obs, state = env.reset(jax.random.key(3), params)
+    assert obs.shape == (4,) and np.all(np.abs(obs) <= 0.05)
+    tipped = state.replace(theta=jnp.float32(0.21))
+    assert bool(env.step(jax.random.key(0), tipped, 1, params)[3])
+    late = state.replace(time=jnp.int32(499))
+    _, _, _, terminated, truncated, _ = env.step(jax.random.key(0), late, 1, params)
+    assert bool(truncated) and not bool(terminated)

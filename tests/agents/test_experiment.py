@@ -1,0 +1,164 @@
+"""The experiment runner and its CLI: files, resume, validation, help, TensorBoard files."""
+
+import csv
+import glob
+import json
+import os
+import shutil
+
+import chex
+import jax
+import numpy as np
+import pytest
+
+from activeslam.agents.experiment import ConfigError, ExperimentConfig, restore_experiment, run_experiment
+from activeslam.agents.tensorboard import EventWriter, crc32c, read_events
+from experiments import train as train_cli
+
+TINY = dict(agent="d3qn", map="env1", episodes=5, seeds=2, init="random", chunk_steps=16, eval_episodes=1,
+            eval_every=3, checkpoint_every=1)
+
+
+def rows(path):
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_s", "env_steps_per_s")} for r in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    work = tmp_path_factory.mktemp("full")
+    return work, run_experiment(ExperimentConfig(**TINY), str(work), progress=False, print_fn=lambda s: None)
+
+
+def test_a_resumed_run_ends_exactly_like_an_uninterrupted_one(full_run, tmp_path):
+    cfg = ExperimentConfig(**TINY)
+    full_dir, full = full_run
+    part = tmp_path / "part"
+    stopped = run_experiment(cfg, str(part), progress=False, stop_after_chunks=3, print_fn=lambda s: None)
+    assert stopped["stopped_at_chunk"] == 3
+    with open(part / "chunks.csv") as f:
+        assert len(f.readlines()) == 1 + 3
+    assert not (part / "summary.json").exists()
+    # As if killed after logging the third chunk but before its checkpoint was complete:
+    # the resumed run must drop that chunk's rows and redo it.
+    saved = sorted(int(d) for d in os.listdir(part / "checkpoints") if d.isdigit())
+    if saved[-1] == 3 and len(saved) > 1:
+        shutil.rmtree(part / "checkpoints" / "3")
+    assert max(int(d) for d in os.listdir(part / "checkpoints") if d.isdigit()) < 3
+    resumed = run_experiment(cfg, str(part), resume=True, progress=False, print_fn=lambda s: None)
+    chex.assert_trees_all_equal(jax.device_get(full["state"]), jax.device_get(resumed["state"]))
+    assert rows(full_dir / "episodes.csv") == rows(part / "episodes.csv")
+    assert rows(full_dir / "chunks.csv") == rows(part / "chunks.csv")
+    assert [r["success_rate"] for r in full["runs"]] == [r["success_rate"] for r in resumed["runs"]]
+    # The stored checkpoint restores to the same parameters.
+    _, restored, labels = restore_experiment(str(part))
+    assert labels == [("d3qn", 0), ("d3qn", 1)]
+    chex.assert_trees_all_equal(jax.device_get(restored.agent.params), jax.device_get(full["state"].agent.params))
+
+
+def test_workdir_contents(full_run):
+    work, summary = full_run
+    episodes = rows(work / "episodes.csv")
+    assert sorted({(int(r["run"]), int(r["episode"])) for r in episodes}) == [(r, e) for r in (0, 1) for e in range(1, 6)]
+    assert all(float(r["return"]) <= 500 for r in episodes)
+    with open(work / "summary.json") as f:
+        stored = json.load(f)
+    assert [r["seed"] for r in stored["runs"]] == [0, 1] and stored["episodes"] == 5
+    assert summary["state"].episodes.tolist() == [5, 5]
+    assert "| d3qn | 0 |" in (work / "summary.md").read_text()
+    (events,) = glob.glob(str(work / "tb" / "events.out.tfevents.*"))
+    decoded = read_events(events)
+    assert decoded[0]["file_version"] == "brain.Event:2"
+    tags = {t for e in decoded for t in e["scalars"]}
+    assert {"train/mean_return", "train/env_steps_per_s", "eval/eval_success_rate", "run0/return"} <= tags
+    assert {json.dumps(sorted(os.listdir(work)))} == {json.dumps(sorted(
+        ["checkpoints", "chunks.csv", "config.json", "episodes.csv", "summary.json", "summary.md", "tb"]))}
+
+
+def test_tensorboard_records():
+    assert crc32c(b"123456789") == 0xE3069283
+    assert crc32c(b"") == 0
+
+
+def test_tensorboard_round_trip(tmp_path):
+    with EventWriter(str(tmp_path), resume_step=7) as tb:
+        tb.scalars({"a": 1.5, "b/c": -2.0}, step=10)
+        tb.scalar("a", 3.25, step=2**40)
+    (path,) = glob.glob(str(tmp_path / "events.out.tfevents.*"))
+    events = read_events(path)
+    assert [e["step"] for e in events] == [0, 7, 10, 2**40]
+    assert events[1]["session_start"] and not events[2]["session_start"]
+    assert events[2]["scalars"] == {"a": 1.5, "b/c": -2.0} and events[3]["scalars"] == {"a": 3.25}
+    with open(path, "rb") as f:
+        data = bytearray(f.read())
+    data[-5] ^= 1
+    with open(path, "wb") as f:
+        f.write(bytes(data))
+    with pytest.raises(ValueError, match="CRC"):
+        read_events(path)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--agent", "ppo"], "--agent: unknown agent 'ppo'"),
+        (["--reward", "aug"], "needs the SLAM (not yet available)"),
+        (["--criterion", "d"], "--criterion only applies to --reward aug"),
+        (["--criterion", "x", "--reward", "aug"], "--criterion: unknown criterion 'x'"),
+        (["--map", "nowhere.yaml"], "--map 'nowhere.yaml'"),
+        (["--episodes", "0"], "--episodes must be >= 1"),
+        (["--num-envs", "8"], "--num-envs needs --preset scaled"),
+        (["--agent", "qlearning", "--init", "heuristic"], "--init applies to the deep agents"),
+        (["--agent", "dqn,d3qn"], "cannot share one program"),
+        (["--init", "zeros"], "--init: unknown initialisation 'zeros'"),
+        (["--preset", "huge"], "--preset: unknown preset 'huge'"),
+        (["--resume"], "--resume needs --workdir"),
+    ],
+)
+def test_invalid_flags_fail_at_once_with_one_line_and_write_nothing(argv, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    work = tmp_path / "w"
+    code = train_cli.main(argv + (["--workdir", str(work)] if "--resume" not in argv else []))
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and message in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unparseable_values_and_existing_runs(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        train_cli.main(["--episodes", "many"])
+    assert exc.value.code == 2
+    work = tmp_path / "w"
+    work.mkdir()
+    (work / "config.json").write_text("{}")
+    assert train_cli.main(["--workdir", str(work)]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert train_cli.main(["--workdir", str(tmp_path / "empty"), "--resume"]) == 2
+    assert "holds no run to resume" in capsys.readouterr().err
+
+
+def test_resume_rejects_different_flags(full_run, capsys):
+    work, _ = full_run
+    assert train_cli.main(["--workdir", str(work), "--resume", "--episodes", "9"]) == 2
+    assert "--episodes=9 differs from the run" in capsys.readouterr().err
+
+
+def test_help_documents_every_flag(capsys):
+    with pytest.raises(SystemExit):
+        train_cli.main(["--help"])
+    text = capsys.readouterr().out
+    for flag in ["--agent", "--reward", "--criterion", "--map", "--episodes", "--seeds", "--seed", "--workdir",
+                 "--preset", "--num-envs", "--updates-per-step", "--init", "--loss", "--chunk-steps",
+                 "--eval-episodes", "--eval-every", "--checkpoint-every", "--resume", "--no-progress"]:
+        assert flag in text
+    for action in train_cli.parser()._actions:
+        assert action.help, action.dest
+
+
+def test_config_validation_names_the_problem():
+    with pytest.raises(ConfigError, match="--seeds must be >= 1"):
+        ExperimentConfig(seeds=0).validate()
+    cfg = ExperimentConfig(agent="dqn,ddqn", preset="scaled").validate().resolved()
+    assert cfg.num_envs == 1024 and cfg.updates_per_step == 4 and cfg.init == "heuristic"
+    assert ExperimentConfig(agent="qlearning").resolved().init is None
