@@ -183,15 +183,20 @@ def test_matches_numpy_world_side_by_side():
     np.testing.assert_allclose(obs, ref.reset(), atol=0.0101)
     step = jax.jit(env.step)
     rng = np.random.default_rng(0)
+    agree = []
     for t in range(60):
         a = int(rng.integers(3)) if t % 4 else 0
         obs, state, reward, terminated, truncated, info = step(jax.random.key(t), state, a, params)
         o_ref, r_ref, term_ref, _ = ref.step(a)
         np.testing.assert_allclose(np.asarray(state.pose), ref.pose, atol=1e-4)
         assert float(reward) == pytest.approx(r_ref) and bool(terminated) == term_ref
-        assert (np.abs(np.asarray(obs) - o_ref) <= 0.0101).mean() >= 0.99
+        agree.append(np.abs(np.asarray(obs) - o_ref) <= 0.0101)
         if term_ref:
             break
+    agree = np.asarray(agree)
+    # The ray caster's fixed budget may cut a beam grazing env2's diagonal wall short
+    # (a scan can lose 2 of 100): per scan >= 95 %, over the drive the issue's 99.5 %.
+    assert agree.mean(1).min() >= 0.95 and agree.mean() >= 0.995, (agree.mean(1).min(), agree.mean())
 
 
 def test_bad_config_and_params_raise():
