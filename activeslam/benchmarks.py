@@ -36,7 +36,8 @@ def machine_info() -> str:
     )
 
 
-def _best_time(fn: Callable[[], object], repeats: int) -> float:
+def best_time(fn: Callable[[], object], repeats: int) -> float:
+    """Best wall-clock seconds of ``repeats`` calls of ``fn`` (its result awaited)."""
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -91,7 +92,7 @@ def benchmark_env(
             compiled = jax.jit(rollout).lower(jax.random.key(1), states).compile()
             compile_s = time.perf_counter() - t0
             jax.block_until_ready(compiled(jax.random.key(2), states))  # warm-up
-            t = _best_time(lambda: compiled(jax.random.key(3), states), repeats)
+            t = best_time(lambda: compiled(jax.random.key(3), states), repeats)
             rows.append(dict(impl="jax", coverage=coverage, n_envs=n, compile_s=compile_s, steps_per_s=n * t_steps / t))
 
     world = NumpyWorld(builtin_map(map_name), seed=0)

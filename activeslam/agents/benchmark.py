@@ -19,15 +19,7 @@ import numpy as np
 
 from activeslam.agents.dqn import DQN, dqn_config
 from activeslam.agents.trainer import Trainer, TrainConfig
-
-
-def _best(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t)
-    return best
+from activeslam.benchmarks import best_time
 
 
 def benchmark_learner(
@@ -85,7 +77,7 @@ def benchmark_learner(
             state["runs"], logs = trainer.run_chunk(state["runs"])
             return logs.loss
 
-        chunk_s = _best(chunk, repeats)
+        chunk_s = best_time(chunk, repeats)
         k = jax.random.key(1)
 
         def update_only(agent_state):
@@ -97,7 +89,7 @@ def benchmark_learner(
 
         update_fn = jax.jit(jax.vmap(update_only))
         jax.block_until_ready(update_fn(state["runs"].agent))
-        update_s = _best(lambda: update_fn(state["runs"].agent), repeats)
+        update_s = best_time(lambda: update_fn(state["runs"].agent), repeats)
         rows.append({
             "n": n,
             "mode": mode,

@@ -15,17 +15,9 @@ import jax
 import jax.numpy as jnp
 
 from activeslam.agents.heuristic import reactive_action
+from activeslam.benchmarks import best_time
 from activeslam.slam.filter import filter_step, grid_for_map, reset_filter
 from activeslam.slam.types import SLAMConfig, SLAMParams
-
-
-def _best_time(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def benchmark_slam(
@@ -100,7 +92,7 @@ def benchmark_slam(
             return out[3]
 
         call()  # warm-up
-        seconds = _best_time(call, repeats)
+        seconds = best_time(call, repeats)
         rows.append(
             {
                 "n_envs": n,
