@@ -38,36 +38,11 @@ from activeslam.agents.schedules import linear_epsilon
 from activeslam.agents.types import Transition
 
 
-class AutoReset:
-    """Auto-reset for any gymnax-style env: a new episode starts inside ``step`` when the old
-    one terminates or truncates; ``info["final_obs"]`` keeps the ended episode's last
-    observation (the learner's s′, bootstrapped from on truncation)."""
-
-    def __init__(self, env: Any):
-        self.env = env
-
-    def __getattr__(self, name):
-        return getattr(self.env, name)
-
-    def reset(self, key, params):
-        return self.env.reset(key, params)
-
-    def step(self, key, state, action, params):
-        k_step, k_reset = jax.random.split(key)
-        obs, next_state, reward, terminated, truncated, info = self.env.step(k_step, state, action, params)
-        reset_obs, reset_state = self.env.reset(k_reset, params)
-        done = terminated | truncated
-        next_state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
-        info = dict(info, final_obs=obs)
-        return jnp.where(done, reset_obs, obs), next_state, reward, terminated, truncated, info
-
-
 def auto_reset(env: Any) -> Any:
-    """The world's own wrapper for the lidar world (it knows how to reset the SLAM cheaply),
-    :class:`AutoReset` for any other env."""
-    from activeslam.world.env import ActiveSLAMEnv, AutoResetWrapper
+    """The world's auto-reset wrapper (generic; for the lidar world it resets the SLAM cheaply)."""
+    from activeslam.world.env import AutoResetWrapper
 
-    return AutoResetWrapper(env) if isinstance(env, ActiveSLAMEnv) else AutoReset(env)
+    return AutoResetWrapper(env)
 
 
 @dataclasses.dataclass(frozen=True)

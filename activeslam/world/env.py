@@ -376,7 +376,8 @@ class ActiveSLAMEnv:
 
 
 class AutoResetWrapper:
-    """Resets an environment inside ``step`` when it terminates or truncates.
+    """Resets an environment (any gymnax-style one) inside ``step`` when it terminates or
+    truncates.
 
     The returned observation and state are the new episode's; ``info["final_obs"]``
     keeps the last observation of the ended episode (bootstrap from it on truncation).
@@ -396,10 +397,15 @@ class AutoResetWrapper:
     def step(self, key, state, action, params):
         k_step, k_reset, k_slam = jax.random.split(key, 3)
         obs, next_state, reward, terminated, truncated, info = self.env.step(k_step, state, action, params)
-        reset_obs, reset_state = self.env.reset_world(k_reset, params)
+        # Any gymnax-style env works; the lidar world resets without its filter here.
+        reset_world = getattr(self.env, "reset_world", self.env.reset)
+        reset_obs, reset_state = reset_world(k_reset, params)
         done = terminated | truncated
-        world = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state.replace(slam=None))
-        if self.env.config.slam:
+        slam = getattr(getattr(self.env, "config", None), "slam", False)
+        world = jax.tree.map(
+            lambda r, s: jnp.where(done, r, s), reset_state, next_state.replace(slam=None) if slam else next_state
+        )
+        if slam:
             # Clears only the maps of finished episodes: a select over every particle map
             # of the batch would cost more than the filter step itself.
             scfg = self.env.config.slam_config(params.map.occupancy.shape)
