@@ -23,15 +23,16 @@ def parser() -> argparse.ArgumentParser:
         description="Train Q-learning, DQN, DDQN or D3QN (Placed & Castellanos 2020) on a lidar world, "
         "fused in JAX and vmapped over seeds. Writes CSV and TensorBoard metrics, orbax checkpoints and a "
         "summary table (greedy success rate, steps, extrinsic return) to --workdir.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     a = p.add_argument
     a("--agent", default=None, help=f"qlearning | dqn | ddqn | d3qn; agents of one shape may share a program: "
       f"dqn,ddqn (default {DEFAULTS['agent']})")
-    a("--reward", default=None, help=f"extrinsic (R_F, Eq. 11) | aug (R_aug, Eq. 12; needs the SLAM, not yet available) "
-      f"(default {DEFAULTS['reward']})")
+    a("--reward", default=None, help=f"extrinsic (R_F, Eq. 11) | aug (R_aug, Eq. 12: R_F + tanh(eta / f(Sigma)), Sigma "
+      f"from the particle filter run in every env; R_F is logged beside it) (default {DEFAULTS['reward']})")
     a("--criterion", default=None, help="uncertainty criterion f of R_aug: d | a | t | e | entropy "
       "(only with --reward aug; default d, entropy for qlearning)")
+    a("--eta", type=float, default=None, help="eta of R_aug (only with --reward aug; default 0.01, 1 for qlearning "
+      "as in the paper's Sec. 4.1)")
     a("--map", default=None, help=f"built-in map name (env1, env2, env3, round) or a map file path "
       f"(ROS YAML, PNG, JSON) (default {DEFAULTS['map']})")
     a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")
@@ -47,6 +48,11 @@ def parser() -> argparse.ArgumentParser:
     a("--updates-per-step", type=int, default=None, help="gradient updates per env step (default: 1 paper, 4 scaled)")
     a("--init", default=None, help="deep agents' initialisation: heuristic (pre-trained on the reactive lidar "
       "heuristic, the paper's non-random initialisation) | random (default heuristic)")
+    a("--init-from", default=None, help="start every run from the final learner of the training run in this "
+      "workdir (same agents and number of seeds; a fresh replay; epsilon stays at its final value): to train on "
+      "with another reward (D3QN with R_aug) or in another map (DQN in env2)")
+    a("--log-uncertainty", action="store_true", default=None, help="run the particle filter in training with "
+      "--reward extrinsic too, and record D-opt and entropy at every step (steps/*.npz; implied by --reward aug)")
     a("--loss", default=None, help=f"TD loss of the deep agents: mse (Eq. 9) | huber (default {DEFAULTS['loss']})")
     a("--chunk-steps", type=int, default=None, help="env steps per jitted chunk (one progress update, one "
       "greedy evaluation) (default 10000 paper, 200 scaled)")

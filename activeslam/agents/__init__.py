@@ -3,7 +3,7 @@ a reactive heuristic, and the fused, vmapped trainer behind ``python -m experime
 
 Modules: ``networks`` (Q-networks), ``replay`` (uniform / prioritized replay, sum tree),
 ``losses`` (Eq. 9-10 targets and losses), ``schedules`` (ε, β), ``dqn`` (the deep agents),
-``pretrain`` (heuristic initialisation), ``qlearning`` (Alg. 1), ``rewards`` (reward hooks),
+``pretrain`` (heuristic initialisation), ``qlearning`` (Alg. 1),
 ``trainer`` (fused training), ``experiment`` (workdir, logs, checkpoints, resume),
 ``tensorboard`` (event files), ``benchmark`` (throughput), ``envs`` (CartPole-v1).
 """

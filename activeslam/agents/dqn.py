@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from activeslam.agents.losses import bootstrap_target, td_loss
+from activeslam.agents.losses import bootstrap_target, large_margin_loss, td_loss
 from activeslam.agents.networks import dueling_q_network, q_network
 from activeslam.agents.pretrain import PretrainConfig, heuristic_rollouts, pretrain_q_network
 from activeslam.agents.replay import (
@@ -73,6 +73,12 @@ class DQNConfig:
       per_alpha, per_eps, per_beta_start, per_beta_end: PER (β annealed over the run).
       init: ``"random"`` or ``"heuristic"`` (pre-train on a reactive policy; see pretrain.py).
       pretrain: how the heuristic initialisation is done.
+      demo_margin_weight: λ of a large-margin loss on the heuristic's demonstrations kept
+        during RL (DQfD, Hester et al. 2018: J = J_TD + λ J_E on a demonstration minibatch of
+        ``batch_size`` each update; λ = 1 as in DQfD); 0 turns it off. Only with
+        ``init="heuristic"``. Without it, RL in the first, ε ≈ 1 episodes undoes the
+        initialisation and the greedy policy swings between driving well and crashing
+        (docs/LEARNERS.md).
     """
 
     network: str = "mlp"
@@ -96,6 +102,7 @@ class DQNConfig:
     per_beta_end: float = 1.0
     init: str = "heuristic"
     pretrain: PretrainConfig = PretrainConfig()
+    demo_margin_weight: float = 1.0
 
     def __post_init__(self):
         if self.network not in ("mlp", "dueling"):
@@ -109,6 +116,15 @@ class DQNConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 0 < self.gamma <= 1:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
+        if self.demo_margin_weight < 0:
+            raise ValueError(f"demo_margin_weight must be >= 0, got {self.demo_margin_weight}")
+
+    @property
+    def demo_size(self) -> int:
+        """Demonstrations kept for the margin loss during RL (0 when it is off)."""
+        if self.demo_margin_weight == 0 or self.init != "heuristic":
+            return 0
+        return self.pretrain.num_envs * (self.pretrain.horizon - self.pretrain.tail)
 
     @property
     def replay(self) -> ReplayConfig:
@@ -150,6 +166,8 @@ class DQNState:
       replay: the replay memory of :class:`Transition` items.
       updates: i32[] gradient updates done.
       hyper: :class:`DQNHyper`.
+      demo_obs, demo_action: f32[D, *obs], i32[D] the heuristic's demonstrations (observation,
+        heuristic action) for the margin loss during RL; D = ``config.demo_size``; None when off.
     """
 
     params: Any
@@ -158,6 +176,15 @@ class DQNState:
     replay: ReplayState
     updates: jnp.ndarray
     hyper: DQNHyper
+    demo_obs: jnp.ndarray | None = None
+    demo_action: jnp.ndarray | None = None
+
+
+def _check_same_shapes(mine: Any, theirs: Any) -> None:
+    a = jax.tree.map(lambda x: tuple(x.shape), mine)
+    b = jax.tree.map(lambda x: tuple(x.shape), theirs)
+    if jax.tree.structure(mine) != jax.tree.structure(theirs) or a != b:
+        raise ValueError("cannot start from a network of other shapes (another agent or widths)")
 
 
 class DQN:
@@ -206,6 +233,8 @@ class DQN:
             replay=replay_init(self.config.replay, example),
             updates=jnp.zeros((), jnp.int32),
             hyper=hyper if hyper is not None else self.hyper(),
+            demo_obs=jnp.zeros((d,) + jnp.shape(obs_example), jnp.float32) if (d := self.config.demo_size) else None,
+            demo_action=jnp.zeros((d,), jnp.int32) if d else None,
         )
 
     def pretrain(
@@ -219,7 +248,22 @@ class DQN:
         k_roll, k_fit = jax.random.split(key)
         data = heuristic_rollouts(k_roll, env, env_params, policy, cfg, state.hyper.gamma)
         params, metrics = pretrain_q_network(self.network.apply, state.params, k_fit, data, cfg)
-        return state.replace(params=params, target_params=params, opt_state=self.optimizer.init(params)), metrics
+        state = state.replace(params=params, target_params=params, opt_state=self.optimizer.init(params))
+        if self.config.demo_size:
+            state = state.replace(demo_obs=data["obs"].astype(jnp.float32), demo_action=data["expert"].astype(jnp.int32))
+        return state, metrics
+
+    def transfer(self, state: DQNState, source: DQNState) -> DQNState:
+        """``state`` with the learned parts of ``source`` (an earlier run of the same network):
+        θ, θ* and the RMSProp statistics, so training goes on as it was; the replay, the update
+        counter and the hyper-parameters stay ``state``'s (a new reward or map fills a new memory).
+        """
+        _check_same_shapes(state.params, source.params)
+        demos = {}
+        if state.demo_obs is not None and source.demo_obs is not None:  # the same margin loss goes on
+            demos = dict(demo_obs=source.demo_obs, demo_action=source.demo_action)
+        return state.replace(params=source.params, target_params=source.target_params, opt_state=source.opt_state,
+                             **demos)
 
     # ------------------------------------------------------------------ acting
     def q_values(self, state: DQNState, obs: jnp.ndarray) -> jnp.ndarray:
@@ -236,25 +280,39 @@ class DQN:
         return jnp.where(explore, random_action, self.greedy_action(state, obs)).astype(jnp.int32)
 
     # ------------------------------------------------------------------ learning
-    def loss(self, params: Any, target_params: Any, batch: Transition, weights: jnp.ndarray, hyper: DQNHyper):
-        """Eq. 9 on the Eq. 10 (or DQN) target; returns ``(loss, (td_error f32[B], mean Q))``."""
+    def loss(self, params: Any, target_params: Any, batch: Transition, weights: jnp.ndarray, hyper: DQNHyper,
+             demo: tuple[jnp.ndarray, jnp.ndarray] | None = None):
+        """Eq. 9 on the Eq. 10 (or DQN) target, plus ``λ J_E`` on ``demo = (obs, action)`` if
+        given; returns ``(loss, (td_error f32[B], mean Q))``."""
         b = batch.action.shape[0]
-        # One forward pass of the online net on s and s' together (overhead-bound on CPU).
-        q_both = self.network.apply(params, jnp.concatenate([batch.obs, batch.next_obs]))
-        q, q_next_online = q_both[:b], q_both[b:]
+        # One forward pass of the online net on s, s' (and the demonstrations) together
+        # (overhead-bound on CPU).
+        inputs = [batch.obs, batch.next_obs] + ([demo[0]] if demo is not None else [])
+        q_all = self.network.apply(params, jnp.concatenate(inputs))
+        q, q_next_online = q_all[:b], q_all[b : 2 * b]
         q_next_target = self.network.apply(target_params, batch.next_obs)
         discount = hyper.gamma * (1.0 - batch.terminated.astype(jnp.float32))
         target = bootstrap_target(hyper.double_q, q_next_online, q_next_target, batch.reward, discount)
         q_taken = jnp.take_along_axis(q, batch.action[:, None], -1)[:, 0]
         td = jax.lax.stop_gradient(target) - q_taken
-        return td_loss(td, weights, self.config.loss, self.config.huber_delta), (td, q_taken.mean())
+        loss = td_loss(td, weights, self.config.loss, self.config.huber_delta)
+        if demo is not None:
+            loss = loss + self.config.demo_margin_weight * large_margin_loss(
+                q_all[2 * b :], demo[1], self.config.pretrain.margin
+            )
+        return loss, (td, q_taken.mean())
 
     def update(self, state: DQNState, key: jax.Array, beta: jnp.ndarray, active: jnp.ndarray) -> tuple[DQNState, dict]:
         """One minibatch update (a no-op where ``active`` is False)."""
         cfg = self.config
-        indices, batch, weights = replay_sample(cfg.replay, state.replay, key, cfg.batch_size, beta)
+        k_sample, k_demo = jax.random.split(key)
+        indices, batch, weights = replay_sample(cfg.replay, state.replay, k_sample, cfg.batch_size, beta)
+        demo = None
+        if cfg.demo_size:
+            pick = jax.random.randint(k_demo, (cfg.batch_size,), 0, cfg.demo_size)
+            demo = (state.demo_obs[pick], state.demo_action[pick])
         (loss, (td, q_mean)), grads = jax.value_and_grad(self.loss, has_aux=True)(
-            state.params, state.target_params, batch, weights, state.hyper
+            state.params, state.target_params, batch, weights, state.hyper, demo
         )
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, jax.tree.map(lambda u: state.hyper.learning_rate * u, updates))

@@ -11,7 +11,10 @@ chunks and, in the workdir, writes:
 * ``checkpoints/<step>/``: orbax checkpoints of the *whole* carry (parameters, target,
   optimiser, replay, env states, keys, counters), every ``checkpoint_every`` episodes,
   written to a temporary directory and renamed (atomic);
-* ``summary.json`` and ``summary.md``: the final greedy evaluation, per run and over seeds.
+* ``summary.json`` and ``summary.md``: the final greedy evaluation, per run and over seeds;
+* ``steps/chunk_<n>.npz`` (with the SLAM in training: ``--reward aug`` or
+  ``--log-uncertainty``): D-opt and entropy of the filter's Σ at every training step
+  (:func:`load_step_logs` reads them back per episode).
 
 Training uses the world without coverage tracking (10× cheaper per step); the greedy
 evaluations, which measure success (coverage > 95 %), run with it.
@@ -53,6 +56,8 @@ LOSSES = ("mse", "huber")
 SCALED = dict(num_envs=1024, updates_per_step=4, buffer_size=200_000, batch_size=256, learning_starts=10_000,
               target_update_period=2_500, chunk_steps=200)
 
+STEP_INFO = ("d_opt", "entropy")  # recorded at every training step when the SLAM runs
+
 EPISODE_FIELDS = ["chunk", "run", "agent", "seed", "episode", "step", "env_steps", "return", "learn_return", "length",
                   "collision", "epsilon"]
 CHUNK_FIELDS = ["chunk", "step", "wall_s", "episodes", "mean_return", "collision_rate", "eval_success_rate",
@@ -88,6 +93,14 @@ class ExperimentConfig:
     eval_episodes: int = 10
     eval_every: int = 1
     checkpoint_every: int = 50
+    eta: float | None = None
+    init_from: str | None = None
+    log_uncertainty: bool = False
+
+    @property
+    def uses_slam(self) -> bool:
+        """Whether training runs the particle filter (R_aug needs it; --log-uncertainty asks for it)."""
+        return self.reward == "aug" or self.log_uncertainty
 
     @property
     def agents(self) -> tuple[str, ...]:
@@ -113,8 +126,12 @@ class ExperimentConfig:
             raise ConfigError(f"--criterion: unknown criterion {self.criterion!r}; choose from {', '.join(CRITERIA)}")
         if self.criterion is not None and self.reward != "aug":
             raise ConfigError("--criterion only applies to --reward aug (the extrinsic reward has no uncertainty term)")
-        if self.reward == "aug":
-            raise ConfigError("--reward aug needs the SLAM (not yet available); use --reward extrinsic")
+        if self.eta is not None and self.reward != "aug":
+            raise ConfigError("--eta only applies to --reward aug (the scale of its uncertainty term)")
+        if self.eta is not None and not self.eta > 0:
+            raise ConfigError(f"--eta must be > 0, got {self.eta}")
+        if self.init_from is not None:
+            self._validate_init_from()
         if self.preset not in PRESETS:
             raise ConfigError(f"--preset: unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.init is not None and self.init not in INITS:
@@ -143,6 +160,18 @@ class ExperimentConfig:
             raise ConfigError(f"--map {self.map!r}: {message}") from None
         return self
 
+    def _validate_init_from(self) -> None:
+        src = self.init_from
+        if not os.path.exists(os.path.join(src, "config.json")) or not has_checkpoint(src):
+            raise ConfigError(f"--init-from {src!r}: no checkpointed training run there")
+        if self.init is not None:
+            raise ConfigError("--init and --init-from exclude each other (--init-from starts from a trained run)")
+        source = load_config(src)
+        if source.agents != self.agents:
+            raise ConfigError(f"--init-from {src!r} holds {source.agent}, not {self.agent}")
+        if source.seeds != self.seeds:
+            raise ConfigError(f"--init-from {src!r} holds {source.seeds} seeds; pass --seeds {source.seeds}")
+
     def resolved(self) -> "ExperimentConfig":
         """The config with the preset's values in its ``None`` fields."""
         scaled = self.preset == "scaled"
@@ -151,7 +180,9 @@ class ExperimentConfig:
             self,
             num_envs=self.num_envs or (SCALED["num_envs"] if scaled else 1),
             updates_per_step=self.updates_per_step or (SCALED["updates_per_step"] if scaled and deep else 1),
-            init=self.init or ("heuristic" if deep else None),
+            init=self.init or ("heuristic" if deep and self.init_from is None else None),
+            criterion=self.criterion or (None if self.reward != "aug" else "entropy" if not deep else "d"),
+            eta=self.eta or (None if self.reward != "aug" else 1.0 if not deep else 0.01),
             chunk_steps=self.chunk_steps or (SCALED["chunk_steps"] if scaled else 10_000),
         )
 
@@ -165,8 +196,15 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
     from activeslam.world.env import ActiveSLAMEnv, EnvConfig
 
     cfg = config.resolved()
-    env = ActiveSLAMEnv(EnvConfig(coverage=False))
-    params = env.make_params(cfg.map)
+    if cfg.reward == "aug":  # R_aug (Eq. 12) is the SLAM env's own reward; R_F is logged beside it
+        env = ActiveSLAMEnv(EnvConfig(coverage=False, slam=True, reward="aug", criterion=cfg.criterion))
+        params = env.make_params(cfg.map, eta=cfg.eta)
+    elif cfg.log_uncertainty:  # R_F, with the filter run alongside to record its uncertainty
+        env = ActiveSLAMEnv(EnvConfig(coverage=False, slam=True))
+        params = env.make_params(cfg.map)
+    else:
+        env = ActiveSLAMEnv(EnvConfig(coverage=False))
+        params = env.make_params(cfg.map)
     eval_env = ActiveSLAMEnv(EnvConfig(coverage=True))
     eval_params = eval_env.make_params(cfg.map)
     scaled = cfg.preset == "scaled"
@@ -175,8 +213,11 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
         num_envs=cfg.num_envs,
         chunk_steps=cfg.chunk_steps,
         exploration_episodes=max(1.0, cfg.episodes / 10) if scaled else 50,
+        # Training on from a trained run: its exploration is over, ε stays at its final value.
+        epsilon_start=TrainConfig.epsilon_end if cfg.init_from else TrainConfig.epsilon_start,
         eval_episodes=cfg.eval_episodes,
         eval_steps=int(params.max_steps),
+        log_info=STEP_INFO if cfg.uses_slam else (),
     )
     labels = [(a, cfg.seed + s) for a in cfg.agents for s in range(cfg.seeds)]
     keys = jnp.stack([jax.random.key(seed) for _, seed in labels])
@@ -185,14 +226,17 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
         agent = QLearning(QLearningConfig(), env.num_actions, env.config.n_beams)
         hypers = None
     else:
-        overrides = dict(init=cfg.init, loss=cfg.loss, updates_per_step=cfg.updates_per_step)
+        # Training on (--init-from) keeps the source's initialisation setting, so its loss (the
+        # margin term on the heuristic's demonstrations) goes on; nothing is pre-trained again.
+        source_init = load_config(cfg.init_from).resolved().init if cfg.init_from else None
+        overrides = dict(init=cfg.init or source_init or "random", loss=cfg.loss, updates_per_step=cfg.updates_per_step)
         if scaled:
             overrides.update({k: SCALED[k] for k in ("buffer_size", "batch_size", "learning_starts", "target_update_period")})
         configs = {a: dqn_config(a, **overrides) for a in cfg.agents}
         agent = DQN(configs[cfg.agents[0]], env.num_actions, input_scale=1.0 / float(params.lidar_max_range),
                     name=cfg.agent)
         hypers = [agent.hyper(configs[a]) for a, _ in labels]
-        if cfg.init == "heuristic":
+        if cfg.init == "heuristic" and not cfg.init_from:
             init_policy = reactive_action
     trainer = Trainer(env, params, agent, train_cfg, eval_env=eval_env, eval_params=eval_params, init_policy=init_policy)
     return trainer, keys, hypers, labels
@@ -219,6 +263,52 @@ def _truncate_csv(path: str, fields: list[str], last_chunk: int):
         w.writeheader()
         w.writerows(rows)
     os.replace(path + ".tmp", path)
+
+
+def _write_step_log(workdir: str, chunk: int, logs: Any):
+    """The chunk's per-step info values [R, T, E] with the done [R, T, E] and active [R, T] masks."""
+    os.makedirs(os.path.join(workdir, "steps"), exist_ok=True)
+    path = os.path.join(workdir, "steps", f"chunk_{chunk:06d}.npz")
+    arrays = {k: np.asarray(v) for k, v in logs.info.items()}
+    tmp = path + ".tmp.npz"
+    np.savez_compressed(tmp, done=np.asarray(logs.done), active=np.asarray(logs.active), **arrays)
+    os.replace(tmp, path)
+
+
+def _truncate_step_logs(workdir: str, last_chunk: int):
+    folder = os.path.join(workdir, "steps")
+    if os.path.isdir(folder):
+        for name in os.listdir(folder):
+            if not name.startswith("chunk_") or int(name[6:12]) > last_chunk:
+                os.remove(os.path.join(folder, name))
+
+
+def load_step_logs(workdir: str, key: str = "entropy") -> list[list[np.ndarray]]:
+    """Per run, per training episode (in order), the values of ``info[key]`` at its steps.
+
+    Reads ``steps/chunk_*.npz`` (written when the SLAM runs in training). Environments of a
+    run are taken one after the other; an episode still running at the end is dropped.
+    """
+    folder = os.path.join(workdir, "steps")
+    names = sorted(n for n in os.listdir(folder) if n.startswith("chunk_") and n.endswith(".npz"))
+    if not names:
+        raise FileNotFoundError(f"{folder} holds no step logs")
+    chunks = [np.load(os.path.join(folder, n)) for n in names]
+    values = np.concatenate([c[key] for c in chunks], 1)  # [R, T, E]
+    done = np.concatenate([c["done"] for c in chunks], 1)
+    active = np.concatenate([c["active"] for c in chunks], 1)
+    out = []
+    for r in range(values.shape[0]):
+        episodes = []
+        for e in range(values.shape[2]):
+            steps = np.nonzero(active[r])[0]
+            ends = np.nonzero(done[r, steps, e])[0]
+            start = 0
+            for end in ends:
+                episodes.append(values[r, steps[start : end + 1], e])
+                start = end + 1
+        out.append(episodes)
+    return out
 
 
 def _append_csv(path: str, fields: list[str], rows: list[dict]):
@@ -316,12 +406,14 @@ def run_experiment(
         runs, meta = _restore(manager, trainer, len(labels), hypers)
         for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
             _truncate_csv(path, fields, meta["chunk"])
+        _truncate_step_logs(workdir, meta["chunk"])
         print_fn(f"resumed {workdir} at chunk {meta['chunk']} (episodes {np.asarray(runs.episodes).tolist()})")
     else:
         _atomic_write(os.path.join(workdir, "config.json"), json.dumps(cfg.to_json(), indent=2) + "\n")
         for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
             _truncate_csv(path, fields, -1)
-        runs, pre = trainer.init(keys, hypers)
+        sources = restore_experiment(cfg.init_from)[1].agent if cfg.init_from else None
+        runs, pre = trainer.init(keys, hypers, sources)
         meta = {"chunk": 0, "step": 0, "wall_s": 0.0, "pretrain": {k: np.asarray(v).tolist() for k, v in pre.items()}}
         if pre:
             agree = np.asarray(pre["pretrain_agreement"])
@@ -355,6 +447,8 @@ def run_experiment(
                 row["eval_return"] = float(ev["return"].mean())
             row["wall_s"] = wall_before + time.time() - t_start
             _append_csv(episodes_csv, EPISODE_FIELDS, _episode_rows(chunk, episodes, runs, labels, target))
+            if logs.info:
+                _write_step_log(workdir, chunk, logs)
             _append_csv(chunks_csv, CHUNK_FIELDS, [row])
             _tensorboard(tb, row, episodes)
             if bar is not None:

@@ -8,8 +8,8 @@ paper's 100-beam 180° lidar), each binned by ``bin_edges`` (metres); with four 
 zero ("arbitrary" in Alg. 1); ε-greedy breaks ties at random.
 
 The paper gives no α, γ or bins: ours are α 0.2, γ 0.9 and edges 0.5/1.0/1.5/2.5 m. The
-paper's entropy reward (Eq. 12 with f = entropy, η = 1) plugs in through the trainer's
-``reward_fn`` (see :mod:`activeslam.agents.rewards`); it needs the SLAM.
+paper's entropy reward (Eq. 12 with f = entropy, η = 1) is the SLAM environment's
+(``EnvConfig(slam=True, reward="aug", criterion="entropy")``, ``eta=1``).
 """
 
 from __future__ import annotations
@@ -104,6 +104,12 @@ class QLearning:
             updates=jnp.zeros((), jnp.int32),
             hyper=hyper if hyper is not None else self.hyper(),
         )
+
+    def transfer(self, state: QLearningState, source: QLearningState) -> QLearningState:
+        """``state`` with ``source``'s table (pre-trained in another map: paper Sec. 4.1)."""
+        if source.table.shape != state.table.shape:
+            raise ValueError(f"cannot start from a Q-table of shape {source.table.shape}; expected {state.table.shape}")
+        return state.replace(table=source.table)
 
     def pretrain(self, *args, **kwargs):
         raise ValueError("tabular Q-learning has no heuristic initialisation (use init='random')")

@@ -57,6 +57,8 @@ class TrainConfig:
         ``exploration_episodes`` completed episodes (paper: 1 → 0.02 over 50).
       eval_episodes: greedy episodes per run in :meth:`Trainer.evaluate`.
       eval_steps: steps of a greedy episode (the env's own limit truncates it first).
+      log_info: keys of the env's ``info`` recorded at every step (``StepLog.info``), e.g.
+        ``("d_opt", "entropy")`` from the SLAM env, for per-step analyses of training.
     """
 
     episodes: int = 500
@@ -67,6 +69,7 @@ class TrainConfig:
     exploration_episodes: float = 50
     eval_episodes: int = 10
     eval_steps: int = 500
+    log_info: tuple[str, ...] = ()
 
     def __post_init__(self):
         for name in ("episodes", "num_envs", "chunk_steps", "eval_steps"):
@@ -87,8 +90,11 @@ class RunState:
       key: u32[2] the run's PRNG key data.
       episodes: i32[] episodes completed.
       env_steps: i32[] environment steps taken (all envs).
-      ep_return: f32[E] return so far of each env's current episode (env reward).
-      ep_learn_return: f32[E] the same for the reward the learner sees (reward hook).
+      ep_return: f32[E] return so far of each env's current episode: the extrinsic reward
+        (``info["extrinsic_reward"]`` where the env reports it, e.g. R_F under R_aug; else the
+        env's reward).
+      ep_learn_return: f32[E] the same for the reward the learner optimises (the env's, or a
+        reward hook's).
       ep_length: i32[E] steps so far of each current episode.
     """
 
@@ -122,6 +128,7 @@ class StepLog:
     loss: jnp.ndarray  # f32[]
     q: jnp.ndarray  # f32[]
     updated: jnp.ndarray  # bool[]
+    info: dict = struct.field(default_factory=dict)  # TrainConfig.log_info keys -> f32[E]
 
 
 RewardFn = Callable[[jnp.ndarray, dict], jnp.ndarray]
@@ -140,7 +147,8 @@ class Trainer:
       eval_env, eval_params: what :meth:`evaluate` runs greedily (default: ``env``); e.g. the
         same world with ground-truth coverage on, which training does not need.
       reward_fn: ``(reward f32[E], info) -> f32[E]``, the reward the learner optimises
-        (default: the env's). Returns are logged for both.
+        (default: the env's). Returns are logged for both (the logged extrinsic return reads
+        ``info["extrinsic_reward"]`` where the env reports it).
       init_policy: ``obs -> i32[] action``: pre-train the agent on it (``agent.pretrain``).
       devices: devices to shard over (default: all).
     """
@@ -174,7 +182,7 @@ class Trainer:
         self._init_fn = None
 
     # ------------------------------------------------------------------ init
-    def _init_run(self, key: jax.Array, hyper: Any):
+    def _init_run(self, key: jax.Array, hyper: Any, source: Any = None):
         cfg = self.config
         k_agent, k_pre, k_reset, k_run = jax.random.split(key, 4)
         obs, env_state = jax.vmap(self.train_env.reset, in_axes=(0, None))(
@@ -182,7 +190,9 @@ class Trainer:
         )
         agent_state = self.agent.init(k_agent, obs[0], hyper)
         metrics = {}
-        if self.init_policy is not None:
+        if source is not None:
+            agent_state = self.agent.transfer(agent_state, source)
+        elif self.init_policy is not None:
             agent_state, metrics = self.agent.pretrain(agent_state, k_pre, self.env, self.env_params, self.init_policy)
         e = cfg.num_envs
         run = RunState(
@@ -206,10 +216,21 @@ class Trainer:
             raise ValueError(f"{len(hypers)} hyper-parameter sets for {n} runs")
         return jax.tree.map(lambda *xs: jnp.stack(xs), *hypers)
 
-    def init(self, keys: jax.Array, hypers: list | None = None) -> tuple[RunState, dict]:
+    def init(self, keys: jax.Array, hypers: list | None = None, sources: Any = None) -> tuple[RunState, dict]:
         """Initial states of ``len(keys)`` runs (one typed PRNG key each) and the pre-training
-        metrics (arrays [R]); ``hypers`` optionally gives each run its own agent hyper-parameters."""
+        metrics (arrays [R]); ``hypers`` optionally gives each run its own agent hyper-parameters.
+
+        ``sources``: learner states [R] of earlier runs (e.g. a restored workdir's ``runs.agent``)
+        whose learned parts each run starts from (``agent.transfer``: parameters, not the replay),
+        instead of a fresh or pre-trained initialisation: training *on*, in another map or with
+        another reward."""
         batch = self.stack_hypers(hypers, keys.shape[0])
+        if sources is not None:
+            n = jax.tree.leaves(sources)[0].shape[0]
+            if n != keys.shape[0]:
+                raise ValueError(f"{n} source learner states for {keys.shape[0]} runs")
+            runs, metrics = jax.jit(jax.vmap(self._init_run))(keys, batch, sources)
+            return self.shard(runs), metrics
         if self._init_fn is None:
             self._init_fn = jax.jit(jax.vmap(self._init_run))
         runs, metrics = self._init_fn(keys, batch)
@@ -258,6 +279,7 @@ class Trainer:
         )
         reward = reward.astype(jnp.float32)
         learn_reward = self.reward_fn(reward, info).astype(jnp.float32) if self.reward_fn is not None else reward
+        reward = info["extrinsic_reward"].astype(jnp.float32) if "extrinsic_reward" in info else reward
         transition = Transition(
             obs=run.obs,
             action=action,
@@ -285,6 +307,7 @@ class Trainer:
             loss=metrics["loss"],
             q=metrics["q"],
             updated=metrics["updated"],
+            info={k: info[k].astype(jnp.float32) for k in cfg.log_info},
         )
         keep = lambda new, old: jax.tree.map(  # noqa: E731
             lambda n, o: jnp.where(active.reshape((1,) * n.ndim) if n.ndim else active, n, o), new, old
@@ -328,6 +351,7 @@ class Trainer:
             obs, state, alive, ret, length, success, collided = carry
             action = self.agent.greedy_action(agent_state, obs[None].astype(jnp.float32))[0]
             obs, state, reward, terminated, truncated, info = env.step(k, state, action, params)
+            reward = info["extrinsic_reward"] if "extrinsic_reward" in info else reward
             ret = ret + jnp.where(alive, reward, 0.0)
             length = length + alive.astype(jnp.int32)
             success = jnp.where(alive, info["success"] if "success" in info else False, success)

@@ -46,6 +46,9 @@ class Agent(Protocol):
     def greedy_action(self, state: Any, obs: jnp.ndarray) -> jnp.ndarray:
         """Greedy actions i32[E] (test time)."""
 
+    def transfer(self, state: Any, source: Any) -> Any:
+        """``state`` with the learned parts of ``source`` (an earlier run's state, same shapes)."""
+
     def learn(
         self, state: Any, transition: Transition, key: jax.Array, progress: jnp.ndarray, active: jnp.ndarray
     ) -> tuple[Any, dict]:

@@ -102,7 +102,9 @@ def test_tensorboard_round_trip(tmp_path):
     "argv, message",
     [
         (["--agent", "ppo"], "--agent: unknown agent 'ppo'"),
-        (["--reward", "aug"], "needs the SLAM (not yet available)"),
+        (["--eta", "0.1"], "--eta only applies to --reward aug"),
+        (["--eta", "0", "--reward", "aug"], "--eta must be > 0"),
+        (["--init-from", "nowhere"], "--init-from 'nowhere': no checkpointed training run there"),
         (["--criterion", "d"], "--criterion only applies to --reward aug"),
         (["--criterion", "x", "--reward", "aug"], "--criterion: unknown criterion 'x'"),
         (["--map", "nowhere.yaml"], "--map 'nowhere.yaml'"),
@@ -150,7 +152,8 @@ def test_help_documents_every_flag(capsys):
     text = capsys.readouterr().out
     for flag in ["--agent", "--reward", "--criterion", "--map", "--episodes", "--seeds", "--seed", "--workdir",
                  "--preset", "--num-envs", "--updates-per-step", "--init", "--loss", "--chunk-steps",
-                 "--eval-episodes", "--eval-every", "--checkpoint-every", "--resume", "--no-progress"]:
+                 "--eval-episodes", "--eval-every", "--checkpoint-every", "--resume", "--no-progress", "--eta",
+                 "--init-from"]:
         assert flag in text
     for action in train_cli.parser()._actions:
         assert action.help, action.dest
@@ -162,3 +165,62 @@ def test_config_validation_names_the_problem():
     cfg = ExperimentConfig(agent="dqn,ddqn", preset="scaled").validate().resolved()
     assert cfg.num_envs == 1024 and cfg.updates_per_step == 4 and cfg.init == "heuristic"
     assert ExperimentConfig(agent="qlearning").resolved().init is None
+
+
+def test_training_on_starts_from_the_source_and_checks_it(full_run, tmp_path, capsys):
+    src, full = full_run
+    base = dict(TINY, init=None, episodes=2, init_from=str(src))
+    # The same agents and seed count are required; --init contradicts --init-from.
+    for bad, message in [(dict(agent="dqn"), "holds d3qn, not dqn"), (dict(seeds=3), "pass --seeds 2"),
+                         (dict(init="random"), "exclude each other")]:
+        with pytest.raises(ConfigError, match=message):
+            ExperimentConfig(**{**base, **bad}).validate()
+    cfg = ExperimentConfig(**base)
+    assert cfg.resolved().init is None
+    from activeslam.agents.experiment import build
+
+    trainer, keys, hypers, _ = build(cfg)
+    runs, _ = trainer.init(keys, hypers, full["state"].agent)
+    # Parameters and optimiser statistics come from the source; the replay starts empty.
+    chex.assert_trees_all_equal(jax.device_get(runs.agent.params), jax.device_get(full["state"].agent.params))
+    chex.assert_trees_all_equal(jax.device_get(runs.agent.opt_state), jax.device_get(full["state"].agent.opt_state))
+    assert np.all(np.asarray(runs.agent.replay.size) == 0) and np.all(np.asarray(runs.agent.updates) == 0)
+    assert trainer.config.epsilon_start == trainer.config.epsilon_end  # exploration is over
+    work = tmp_path / "on"
+    assert train_cli.main(["--agent", "d3qn", "--map", "env2", "--episodes", "2", "--seeds", "2", "--chunk-steps",
+                           "16", "--eval-episodes", "1", "--init-from", str(src), "--workdir", str(work),
+                           "--no-progress"]) == 0
+    assert json.loads((work / "config.json").read_text())["init_from"] == str(src)
+    with open(work / "episodes.csv") as f:
+        epsilons = [float(r["epsilon"]) for r in csv.DictReader(f)]
+    assert epsilons and np.allclose(epsilons, 0.02)
+
+
+def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
+    cfg = ExperimentConfig(agent="qlearning", reward="aug", map="env1", episodes=3, seeds=1, chunk_steps=64,
+                           eval_episodes=1, eval_every=0)
+    r = cfg.resolved()
+    assert (r.criterion, r.eta) == ("entropy", 1.0)  # the paper's Sec. 4.1 for tabular Q-learning
+    assert ExperimentConfig(reward="aug").resolved().criterion == "d"
+    assert ExperimentConfig(reward="aug").resolved().eta == 0.01
+    run_experiment(cfg, str(tmp_path / "aug"), progress=False, print_fn=lambda s: None)
+    with open(tmp_path / "aug" / "episodes.csv") as f:
+        eps = list(csv.DictReader(f))
+    assert len(eps) >= 3
+    for e in eps:
+        ret, learn, n = float(e["return"]), float(e["learn_return"]), int(e["length"])
+        # R_F alone takes values in {1, -0.05, -100}; the learner's return adds tanh(1 / H) on
+        # each non-collision step, so the two differ by at most one per such step.
+        steps_ok = n - int(e["collision"])
+        assert abs(learn - ret) <= steps_ok + 1e-3
+        assert learn != ret
+    # The filter's entropy at every step, per episode, and R_aug's term recomputed from it.
+    from activeslam.agents.experiment import load_step_logs
+
+    per_episode = load_step_logs(str(tmp_path / "aug"), "entropy")[0]
+    assert [len(v) for v in per_episode] == [int(e["length"]) for e in eps]
+    for e, h in zip(eps, per_episode):
+        bonus = np.tanh(1.0 / h.astype(np.float64))
+        if int(e["collision"]):
+            bonus = bonus[:-1]
+        np.testing.assert_allclose(float(e["learn_return"]) - float(e["return"]), bonus.sum(), rtol=1e-3, atol=1e-2)

@@ -70,3 +70,31 @@ def test_pretrained_d3qn_drives_env1_like_the_heuristic():
     ev = trainer.evaluate(runs, jax.random.key(1))
     # Most pre-trained seeds already cover env1 without a collision, before any RL.
     assert (ev["success"].all(1) & ~ev["collision"].any(1)).sum() >= 3
+
+
+def test_demonstrations_are_kept_and_their_margin_loss_is_added_during_rl():
+    """DQfD's J = J_TD + λ J_E: the demonstrations of the pre-training stay in the state and the
+    update's loss exceeds the TD loss by exactly λ times the large-margin loss on them."""
+    from activeslam.agents.losses import large_margin_loss
+    from activeslam.agents.types import Transition
+
+    pre = PretrainConfig(num_envs=2, horizon=60, tail=20, updates=50, batch_size=32)
+    cfg = dqn_config("d3qn", hidden=(8,), pretrain=pre, demo_margin_weight=0.5, batch_size=16)
+    assert cfg.demo_size == 2 * 40 and dqn_config("d3qn", init="random").demo_size == 0
+    assert dqn_config("d3qn", demo_margin_weight=0.0).demo_size == 0
+    agent = DQN(cfg, ENV.num_actions)
+    state = agent.init(jax.random.key(0), jnp.zeros(4))
+    state, _ = agent.pretrain(state, jax.random.key(1), ENV, ENV.default_params, lean_policy)
+    assert state.demo_obs.shape == (80, 4)
+    np.testing.assert_array_equal(state.demo_action, np.asarray(jax.vmap(lean_policy)(state.demo_obs)))
+    rng = np.random.default_rng(0)
+    batch = Transition(obs=jnp.asarray(rng.normal(size=(16, 4)), jnp.float32), action=jnp.asarray(rng.integers(0, 2, 16)),
+                       reward=jnp.ones(16), next_obs=jnp.asarray(rng.normal(size=(16, 4)), jnp.float32),
+                       terminated=jnp.zeros(16, bool))
+    demo = (state.demo_obs[:16], state.demo_action[:16])
+    w = jnp.ones(16)
+    with_demo, _ = agent.loss(state.params, state.target_params, batch, w, state.hyper, demo)
+    without, _ = agent.loss(state.params, state.target_params, batch, w, state.hyper)
+    margin = large_margin_loss(agent.network.apply(state.params, demo[0]), demo[1], pre.margin)
+    assert float(margin) > 0  # a real difference to detect
+    np.testing.assert_allclose(float(with_demo - without), 0.5 * float(margin), rtol=1e-5, atol=1e-6)
