@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m experiments.benchmark env [--quick] [--no-write]``.
+"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner} [--quick] [--no-write]``.
 
 Prints a table and writes it into docs/BENCHMARKS.md (its own section, replaced in place),
 with the machine it ran on.
@@ -113,6 +113,86 @@ def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, 
     return "\n".join(out)
 
 
+def learner_ratios(rows: list[dict], sb3: dict | None) -> dict[str, float]:
+    """The fused trainer's rates over SB3's DQN for the comparable settings (pure ratios).
+
+    ``single``: one learner on one env (mode ``runs``, N = 1), its decisions/s over SB3's
+    env-steps/s; ``seeds``: the largest ``runs`` row (seeds vmapped, one env each), all
+    learners' env-steps/s over one SB3 process; ``updates``: update-only rates of the
+    single learner. Only rows of SB3's agent (``dqn``) count; a missing setting is left out.
+    """
+    if sb3 is None:
+        return {}
+    same = [r for r in rows if r["mode"] == "runs" and r["agent"] == sb3["agent"]]
+    out = {}
+    single = next((r for r in same if r["n"] == 1), None)
+    if single is not None:
+        out["single"] = single["learner_steps_per_s"] / sb3["env_steps_per_s"]
+        out["updates"] = single["updates_per_s"] / sb3["updates_per_s"]
+    seeds = max((r for r in same if r["n"] > 1), key=lambda r: r["n"], default=None)
+    if seeds is not None:
+        out["seeds"] = seeds["env_steps_per_s"] / sb3["env_steps_per_s"]
+        out["seeds_n"] = seeds["n"]
+    return out
+
+
+def learner_section(rows: list[dict], sb3: dict | None, machine: str, command: str, note: str | None = None) -> str:
+    """docs/BENCHMARKS.md's learner section: fused rows, SB3's row (or ``note``), the ratios."""
+    lines = [
+        "| learner | agent | learners | envs each | compile (s) | updates/s | env-steps/s | one learner's decisions/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        learners, envs = (r["n"], 1) if r["mode"] == "runs" else (1, r["n"])
+        lines.append(
+            f"| fused JAX trainer | {r['agent'].upper()} | {learners:,} | {envs:,} | {r['compile_s']:.2f} | "
+            f"{r['updates_per_s']:,.0f} | {r['env_steps_per_s']:,.0f} | {r['learner_steps_per_s']:,.0f} |"
+        )
+    if sb3 is not None:
+        lines.append(
+            f"| SB3 {sb3['sb3_version']} (PyTorch {sb3['torch_version']}, {sb3['threads']} thread{'s' if sb3['threads'] > 1 else ''}) | DQN | 1 | 1 | — | "
+            f"{sb3['updates_per_s']:,.0f} | {sb3['env_steps_per_s']:,.0f} | {sb3['env_steps_per_s']:,.0f} |"
+        )
+    warm, eps = (sb3["learning_starts"], sb3["epsilon"]) if sb3 is not None else (1_000, 0.02)
+    out = [
+        "## Learner (fused trainer vs Stable-Baselines3)",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine}  ",
+        f"Date: {datetime.date.today().isoformat()}",
+        "",
+        "One env-step = one decision of one environment inside training (coverage off): the",
+        "ε-greedy forward pass, the world step, storing the transition and the learner's updates,",
+        "here one gradient update (a batch of 64 from replay, RMSProp, paper network and Table 2",
+        "settings, random init) per step of a learner's envs; updates/s times the update alone.",
+        "SB3 runs its DQN with the same network and hyper-parameters on the Gymnasium adapter in",
+        f"the same world, one env, one update per step, timed after its {warm:,}-step warm-up with",
+        f"ε fixed at {eps} (so the network acts on almost every step, as the fused trainer's does).",
+        "",
+        *lines,
+        "",
+    ]
+    if sb3 is None:
+        out.append(note or "SB3 reference not run.")
+    else:
+        ratios = learner_ratios(rows, sb3)
+        if "single" in ratios:
+            out.append(
+                f"Fused / SB3, one learner on one env, one update per step: ×{ratios['single']:,.1f} "
+                f"decisions/s (updates alone: ×{ratios['updates']:,.1f})."
+            )
+        if "seeds" in ratios:
+            out.append(
+                f"Fused / SB3, {ratios['seeds_n']} seeds vmapped in one program against one SB3 process: "
+                f"×{ratios['seeds']:,.1f} env-steps/s."
+            )
+        out.append(
+            f"The Gymnasium adapter alone (random actions, one env): {sb3['gym_env_steps_per_s']:,.0f} env-steps/s, "
+            "the ceiling of any learner that steps it from the host."
+        )
+    return "\n".join(out)
+
+
 def write_section(name: str, text: str) -> None:
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
@@ -127,7 +207,7 @@ def write_section(name: str, text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast", "slam"], help="which benchmark to run")
+    parser.add_argument("what", choices=["env", "raycast", "slam", "learner"], help="which benchmark to run")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
     parser.add_argument("--no-write", action="store_true", help="print only; leave docs/BENCHMARKS.md alone")
@@ -151,6 +231,27 @@ def main(argv: list[str] | None = None) -> int:
             rows = benchmark_slam((1, 16, 256), args.map, steps=10)
             world = benchmark_env(args.map, sizes=(4096,), coverage_sizes=(), numpy_steps=50)
         text = slam_section(rows, world, machine_info(), command)
+    elif args.what == "learner":
+        from activeslam.agents.benchmark import benchmark_learner
+        from activeslam.agents.sb3_reference import benchmark_sb3_dqn, sb3_missing
+
+        machine = machine_info()  # before the runs: the load average at start
+        if args.quick:
+            rows = benchmark_learner([1], agent="dqn", map=args.map, mode="runs", steps=100, updates=50, repeats=1)
+            rows += benchmark_learner([64], agent="dqn", map=args.map, mode="envs", steps=20, updates=50, repeats=1)
+            sb3_kw = dict(steps=300, updates=100, env_steps=200, learning_starts=200)
+        else:
+            rows = benchmark_learner([1, 5], agent="dqn", map=args.map, mode="runs")
+            rows += benchmark_learner([64, 1024], agent="dqn", map=args.map, mode="envs")
+            rows += benchmark_learner([1, 5], agent="d3qn", map=args.map, mode="runs")
+            sb3_kw = dict(steps=5_000, updates=2_000, env_steps=2_000, repeats=3)
+        note = sb3_missing()
+        if note is None:
+            sb3 = benchmark_sb3_dqn(args.map, **sb3_kw)
+        else:
+            sb3 = None
+            print(note)
+        text = learner_section(rows, sb3, machine, command, note)
     elif args.what == "raycast":
         text = raycast_section(raycast_accuracy(n_poses=30 if args.quick else 300), machine_info(), command)
     print(text)

@@ -85,7 +85,8 @@ def benchmark_learner(
                 s, m = learner.update(s, key, 0.4, np.bool_(True))
                 return s, m["loss"]
 
-            return jax.lax.scan(body, agent_state, jax.random.split(k, updates))[0].updates
+            # Return the whole state: XLA would drop the updates themselves if only the counter lived.
+            return jax.lax.scan(body, agent_state, jax.random.split(k, updates))[0]
 
         update_fn = jax.jit(jax.vmap(update_only))
         jax.block_until_ready(update_fn(state["runs"].agent))
