@@ -1,0 +1,114 @@
+"""Greedy evaluation of trained agents with the SLAM on: ``python -m experiments.evaluate [flags]``.
+
+The paper's Table 3 and Fig. 6 protocol (50 episodes per seed in env1-3)::
+
+    python -m experiments.evaluate --workdir runs/dqn,runs/ddqn,runs/d3qn,runs/d3qn_aug \\
+        --names runs/d3qn_aug=D3QN‡ --maps env1,env2,env3 --episodes 50 --out results.json --figures figs
+
+writes ``results.json`` (everything), ``results.csv`` (one row per map, agent and seed) and
+``results.md`` (the tables), prints the tables, and with ``--figures DIR`` draws Fig. 6 per
+map and Fig. 7 per map and agent (``fig6_<map>.png``, ``fig7_<map>_<agent>.png``) and both
+as grids (``fig6.png``: one panel per map; ``fig7.png``: agents by maps). The library behind
+it is :mod:`activeslam.evaluation`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.evaluate",
+        description="Evaluate trained agents greedily with the particle-filter SLAM on (Placed & Castellanos "
+        "2020, Table 3 and Figs. 6-7): success rate, steps, extrinsic return, collisions, resamplings, D-opt per "
+        "step with its 95 % CI and coverage over time, per map and agent, mean (std) over the trained seeds.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    a = p.add_argument
+    a("--workdir", required=True, help="training workdir(s) of python -m experiments.train, comma-separated")
+    a("--maps", default="env1,env2,env3", help="built-in map names (env1, env2, env3, round) or map files "
+      "(ROS YAML, JSON walls), comma-separated")
+    a("--episodes", type=int, default=50, help="greedy episodes per trained seed (paper: 50)")
+    a("--seed", type=int, default=0, help="evaluation seed (resets, sensor noise, the filter)")
+    a("--out", default="results.json", help="results JSON; its .csv and .md siblings are written beside it")
+    a("--names", default=None, help="display labels, DIR=NAME,... (e.g. runs/d3qn_aug=D3QN‡)")
+    a("--trajectories", type=int, default=1, help="episodes of the lowest seed kept in full for Fig. 7")
+    a("--figures", default=None, help="also draw Fig. 6 per map and Fig. 7 per map and agent as PNGs into DIR")
+    a("--max-envs", type=int, default=256, help="environments stepped together at most (memory: about 6.5 MB "
+      "of particle maps each in env1)")
+    return p
+
+
+def _split(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _names(text: str | None) -> dict[str, str]:
+    from activeslam.evaluation import EvaluationError
+
+    out = {}
+    for item in _split(text or ""):
+        if "=" not in item:
+            raise EvaluationError(f"--names: {item!r} is not DIR=NAME")
+        k, v = item.split("=", 1)
+        if not k.strip() or not v.strip():
+            raise EvaluationError(f"--names: {item!r} is not DIR=NAME")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _safe(name: str) -> str:
+    base = os.path.splitext(os.path.basename(name))[0] or name
+    base = base.replace("‡", "ddag").replace("†", "dag")
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in base)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from activeslam.evaluation import EvaluationError, check_inputs
+
+    workdirs, maps = _split(args.workdir), _split(args.maps)
+    try:
+        names = _names(args.names)
+        check_inputs(workdirs, maps, args.episodes, names)
+        if args.trajectories < 0:
+            raise EvaluationError(f"--trajectories must be >= 0, got {args.trajectories}")
+        if args.max_envs < 1:
+            raise EvaluationError(f"--max-envs must be >= 1, got {args.max_envs}")
+        if os.path.isdir(args.out):
+            raise EvaluationError(f"--out {args.out} is a directory; give a file name such as results.json")
+        if args.figures is not None and os.path.exists(args.figures) and not os.path.isdir(args.figures):
+            raise EvaluationError(f"--figures {args.figures} exists and is not a directory")
+    except EvaluationError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    from activeslam.evaluation import evaluate_workdirs, markdown_tables, write_results
+
+    print(f"evaluating {', '.join(workdirs)} on {', '.join(maps)}: {args.episodes} greedy episodes per seed, SLAM on")
+    results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
+                                names=names, max_envs=args.max_envs)
+    paths = write_results(results, args.out)
+    print(markdown_tables(results))
+    print(f"results in {paths['json']}, {paths['csv']} and {paths['markdown']}")
+    if args.figures is not None:
+        from activeslam.figures import fig6_dopt, fig6_grid, fig7_grid, fig7_trajectory, save_figure
+
+        written = [save_figure(fig6_grid(results), os.path.join(args.figures, "fig6.png"))]
+        if args.trajectories > 0:
+            written.append(save_figure(fig7_grid(results), os.path.join(args.figures, "fig7.png")))
+        for m, entry in results["maps"].items():
+            written.append(save_figure(fig6_dopt(results, m), os.path.join(args.figures, f"fig6_{_safe(m)}.png")))
+            if args.trajectories > 0:
+                for agent in entry["agents"]:
+                    path = os.path.join(args.figures, f"fig7_{_safe(m)}_{_safe(agent)}.png")
+                    written.append(save_figure(fig7_trajectory(results, m, agent), path))
+        print(f"figures in {args.figures}: {', '.join(os.path.basename(w) for w in written)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
