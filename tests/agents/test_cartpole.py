@@ -46,3 +46,15 @@ def test_reset_termination_and_time_limit():
     late = state.replace(time=jnp.int32(499))
     _, _, _, terminated, truncated, _ = env.step(jax.random.key(0), late, 1, params)
     assert bool(truncated) and not bool(terminated)
+
+
+@pytest.mark.slow
+def test_d3qn_solves_cartpole():
+    """The lidar robot's D3QN (dueling, double-Q, PER, RMSProp) on CartPole-v1: Gym's solved
+    criterion (a 100-episode mean return >= 475 during training) in most seeds (`python -m
+    experiments.cartpole` measured 3 of 4, docs/LEARNERS.md)."""
+    from experiments.cartpole import SOLVED, train_cartpole
+
+    out = train_cartpole(seeds=4, episodes=600, eval_episodes=20)
+    assert (out["solved_at"] >= 0).sum() >= 2, out
+    assert out["best_avg100"].max() >= SOLVED

@@ -1,0 +1,101 @@
+"""The learner on CartPole-v1: ``python -m experiments.cartpole [--seeds K] [--episodes N]``.
+
+A sanity check that the fused trainer is environment-agnostic: the same D3QN (dueling network,
+double-Q target, proportional PER, RMSProp, hard target updates) that drives the lidar robot,
+trained on the pure-JAX CartPole-v1 (:mod:`activeslam.agents.envs.cartpole`), several seeds
+vmapped in one program. CartPole counts as solved at a mean return of 475 (of 500) over
+100 episodes; we report the greedy return over ``--eval-episodes`` episodes per seed.
+
+Only the problem-size hyper-parameters differ from the paper's Table 2 (CartPole needs no
+100-beam input and learns on a shorter horizon): 128 units per stream, learning rate 5e-4,
+target copy every 200 updates, a 50 000-item replay, ε over the first 20 % of the episodes,
+random initialisation; MSE loss, PER, β annealing as in the paper. See :data:`CARTPOLE`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+CARTPOLE = dict(hidden=(128,), learning_rate=5e-4, buffer_size=50_000, batch_size=64, learning_starts=1_000,
+                target_update_period=200, init="random")
+SOLVED = 475.0
+
+
+def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
+                   chunk_steps: int = 10_000, **overrides) -> dict:
+    """Train D3QN on CartPole-v1 for ``seeds`` vmapped seeds; returns per-seed greedy returns.
+
+    Returns ``{"returns": f32[seeds] mean greedy return of the final network, "solved": bool[seeds]
+    (greedy mean >= 475), "solved_at": per seed the first training episode at which the mean of the
+    last 100 training returns reached 475 (Gym's definition; -1 if never), "best_avg100": per seed
+    the best such mean, "train_s", "episodes", "config": the DQNConfig overrides, "env_steps"}``.
+    """
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from activeslam.agents import DQN, TrainConfig, Trainer, dqn_config, episodes_from_logs
+    from activeslam.agents.envs import CartPole
+    from activeslam.training_plots import moving_average
+
+    env = CartPole()
+    settings = {**CARTPOLE, **overrides}
+    agent = DQN(dqn_config("d3qn", **settings), env.num_actions)
+    trainer = Trainer(env, env.default_params, agent,
+                      TrainConfig(episodes=episodes, chunk_steps=chunk_steps, exploration_episodes=max(1, episodes // 5),
+                                  eval_episodes=eval_episodes, eval_steps=500))
+    t0 = time.time()
+    runs, _ = trainer.init(jnp.stack([jax.random.key(seed + s) for s in range(seeds)]))
+    history = [[] for _ in range(seeds)]
+    while not trainer.done(runs):
+        before = np.asarray(runs.env_steps)
+        runs, logs = trainer.run_chunk(runs)
+        for r, e in enumerate(episodes_from_logs(logs, before, 1)):
+            history[r].extend(e["return"].tolist())
+    jax.block_until_ready(runs)
+    train_s = time.time() - t0
+    ev = trainer.evaluate(runs, jax.random.key(seed + 10_007))
+    returns = ev["return"].mean(1)
+    solved_at, best = [], []
+    for h in history:
+        avg = moving_average(np.asarray(h[:episodes]), 100)[99:]  # full windows only
+        hit = np.nonzero(avg >= SOLVED)[0]
+        solved_at.append(int(hit[0]) + 100 if hit.size else -1)
+        best.append(float(avg.max()) if avg.size else float("nan"))
+    return {"returns": returns, "solved": returns >= SOLVED, "solved_at": np.asarray(solved_at),
+            "best_avg100": np.asarray(best), "train_s": train_s, "episodes": episodes, "config": settings,
+            "env_steps": np.asarray(runs.env_steps)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.cartpole", description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, default=4, help="seeds trained side by side (default 4)")
+    p.add_argument("--episodes", type=int, default=600, help="training episodes per seed (default 600)")
+    p.add_argument("--eval-episodes", type=int, default=100, help="greedy episodes per seed (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    args = p.parse_args(argv)
+    for name in ("seeds", "episodes", "eval_episodes"):
+        if getattr(args, name) < 1:
+            print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
+            return 2
+    from activeslam.benchmarks import machine_info
+
+    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed)
+    print(f"D3QN on CartPole-v1, {args.episodes} episodes x {args.seeds} seeds in {out['train_s']:.0f} s "
+          f"({machine_info()})")
+    print(f"| seed | solved at episode (100-episode mean >= {SOLVED:.0f}) | best 100-episode mean | "
+          f"final greedy return (mean of {args.eval_episodes}) | env steps |")
+    print("|---|---|---|---|---|")
+    for s in range(args.seeds):
+        at = out["solved_at"][s]
+        print(f"| {args.seed + s} | {at if at >= 0 else 'not solved'} | {out['best_avg100'][s]:.1f} | "
+              f"{out['returns'][s]:.1f} | {int(out['env_steps'][s]):,} |")
+    print(f"solved (Gym's criterion) in {int((out['solved_at'] >= 0).sum())} of {args.seeds} seeds; final greedy "
+          f"policy >= {SOLVED:.0f} in {int(out['solved'].sum())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
