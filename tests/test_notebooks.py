@@ -14,6 +14,8 @@ from nbclient import NotebookClient
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((REPO_ROOT / "notebooks").glob("*.ipynb"))
+# 03_results draws a reproduction's results: tests/test_reproduce.py runs it on the --quick output.
+RUN_HERE = [p for p in NOTEBOOKS if p.name != "03_results.ipynb"]
 # nbclient's timeout is per cell: it stops a hung cell; the total is checked after the run.
 TIMEOUT_S = 300
 
@@ -22,7 +24,7 @@ def test_there_are_notebooks():
     assert NOTEBOOKS, f"no notebooks found in {REPO_ROOT / 'notebooks'}"
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+@pytest.mark.parametrize("path", RUN_HERE, ids=[p.name for p in RUN_HERE])
 def test_notebook_runs(path):
     committed = path.read_bytes()
     nb = nbformat.reads(committed.decode("utf-8"), as_version=4)

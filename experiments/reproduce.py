@@ -1,0 +1,252 @@
+"""Reproduce the paper's experiments (SPEC §6): ``python -m experiments.reproduce [--quick]``.
+
+The protocol, each step a training workdir under ``--out`` (default ``runs/reproduce``,
+``runs/reproduce-quick`` with ``--quick``):
+
+1. DQN, DDQN and D3QN with R_F (Eq. 11) for 500 episodes in env1, 5 seeds each;
+2. D3QN‡: every D3QN seed trained on for 250 episodes with R_aug (Eq. 12, f = D-opt, η = 0.01);
+3. DQN†: every DQN seed trained on for 65 episodes in env2;
+4. tabular Q-learning on five readings, pre-trained in env1 and trained in env2, with the
+   entropy reward (η = 1) and with R_F (the filter run alongside to record the entropy);
+5. the greedy evaluation with the SLAM on (``activeslam.evaluation``) of DQN, DDQN, D3QN,
+   D3QN‡ and DQN† in env1, env2 and env3, 10 episodes per trained seed (50 per agent and map,
+   the paper's 50 test episodes of Fig. 6);
+6. ``RESULTS.md`` (``--report``, default docs/RESULTS.md; ``--quick`` writes into ``--out``)
+   with Table 3 beside the paper's, the D-opt of D3QN‡ against D3QN, the paper's claims
+   checked, and Figures 3-7 as PNGs in ``figures/`` beside it.
+
+Interrupted? Run the same command again: finished steps are kept, a step with a checkpoint
+resumes from it (bit-identical to an uninterrupted run), and an evaluation that finished
+after every step it covers (``results.json``, same maps, episodes and seed) is kept; the
+report and figures are always redrawn.
+``--quick`` runs the same protocol with a handful of episodes and 2 seeds (a few minutes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+FULL = dict(episodes=500, on_episodes=250, retrain_episodes=65, ql_pre_episodes=100, ql_episodes=200, seeds=5,
+            ql_seeds=1, eval_episodes=10, chunk_steps=10_000)
+QUICK = dict(episodes=12, on_episodes=4, retrain_episodes=4, ql_pre_episodes=6, ql_episodes=8, seeds=2, ql_seeds=1,
+             eval_episodes=2, chunk_steps=1_000)
+LABELS = {"dqn": "DQN", "ddqn": "DDQN", "d3qn": "D3QN", "d3qn_aug": "D3QN‡", "d3qn_more": "D3QN+", "dqn_env2": "DQN†",
+          "d3qn_aug_eta": "D3QN‡ η=1e-4"}
+# Beyond the paper: with our filter's Σ, D-opt is ~1e-4 along an episode, so the paper's η = 0.01
+# makes tanh(η / D-opt) ≈ 1 (the uncertainty term is a constant); η = 1e-4, one value for every
+# map, puts it in tanh's sensitive range.
+ETA_SCALED = 1e-4
+MAPS = ("env1", "env2", "env3")
+
+
+def protocol(sizes: dict, beyond: bool = False) -> list[dict]:
+    """The training steps: ``name``, what it is, and its ExperimentConfig fields (``init_from``
+    names an earlier step); ``beyond`` adds D3QN‡ with η = 1e-4 (not the paper's)."""
+    e, s, qs = sizes["episodes"], sizes["seeds"], sizes["ql_seeds"]
+    return [
+        dict(name="dqn", what="DQN, R_F, env1", cfg=dict(agent="dqn", map="env1", episodes=e, seeds=s)),
+        dict(name="ddqn", what="DDQN, R_F, env1", cfg=dict(agent="ddqn", map="env1", episodes=e, seeds=s)),
+        dict(name="d3qn", what="D3QN, R_F, env1", cfg=dict(agent="d3qn", map="env1", episodes=e, seeds=s)),
+        dict(name="d3qn_aug", what="D3QN‡: D3QN trained on with R_aug (D-opt), env1",
+             cfg=dict(agent="d3qn", map="env1", reward="aug", episodes=sizes["on_episodes"], seeds=s, init_from="d3qn")),
+        dict(name="d3qn_more", what="control: D3QN trained on for as long with R_F (D3QN‡ without the uncertainty term)",
+             cfg=dict(agent="d3qn", map="env1", episodes=sizes["on_episodes"], seeds=s, init_from="d3qn")),
+    ] + ([
+        dict(name="d3qn_aug_eta", what="beyond the paper: D3QN‡ with η = 1e-4 (R_aug not saturated)",
+             cfg=dict(agent="d3qn", map="env1", reward="aug", eta=ETA_SCALED, episodes=sizes["on_episodes"], seeds=s,
+                      init_from="d3qn")),
+    ] if beyond else []) + [
+        dict(name="dqn_env2", what="DQN†: DQN trained on in env2",
+             cfg=dict(agent="dqn", map="env2", episodes=sizes["retrain_episodes"], seeds=s, init_from="dqn")),
+        dict(name="ql_rf_env1", what="Q-learning, R_F, pre-training in env1",
+             cfg=dict(agent="qlearning", map="env1", episodes=sizes["ql_pre_episodes"], seeds=qs)),
+        dict(name="ql_rf_env2", what="Q-learning, R_F, env2 (entropy recorded)",
+             cfg=dict(agent="qlearning", map="env2", episodes=sizes["ql_episodes"], seeds=qs, log_uncertainty=True,
+                      init_from="ql_rf_env1")),
+        dict(name="ql_aug_env1", what="Q-learning, entropy reward (η = 1), pre-training in env1",
+             cfg=dict(agent="qlearning", map="env1", reward="aug", episodes=sizes["ql_pre_episodes"], seeds=qs)),
+        dict(name="ql_aug_env2", what="Q-learning, entropy reward (η = 1), env2",
+             cfg=dict(agent="qlearning", map="env2", reward="aug", episodes=sizes["ql_episodes"], seeds=qs,
+                      init_from="ql_aug_env1")),
+    ]
+
+
+def flags(cfg: dict) -> str:
+    out = []
+    for k, v in cfg.items():
+        if k == "chunk_steps":
+            continue
+        if v is True:
+            out.append(f"--{k.replace('_', '-')}")
+        else:
+            out.append(f"--{k.replace('_', '-')} {os.path.basename(v) if k == 'init_from' else v}")
+    return " ".join(out)
+
+
+def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
+    """Train one step (or resume it, or keep it if done); returns its training wall time (s)."""
+    from activeslam.agents.experiment import ExperimentConfig, has_checkpoint, run_experiment
+
+    from activeslam.agents.experiment import load_config
+
+    workdir = os.path.join(out, step["name"])
+    # The train CLI's defaults otherwise: a step is exactly `python -m experiments.train FLAGS`.
+    cfg = dict(step["cfg"], chunk_steps=sizes["chunk_steps"])
+    if "init_from" in cfg:
+        cfg["init_from"] = os.path.join(out, cfg["init_from"])
+    config = ExperimentConfig(**cfg)
+    summary_path = os.path.join(workdir, "summary.json")
+    if os.path.exists(os.path.join(workdir, "config.json")):
+        stored = load_config(workdir).to_json()
+        mine = config.resolved().to_json()
+        diff = [k for k in mine if k != "init_from" and stored.get(k) != mine[k]]
+        if diff:
+            raise SystemExit(f"error: {workdir} holds another run ({diff[0]}={stored.get(diff[0])!r}, the protocol "
+                             f"wants {mine[diff[0]]!r}); remove it or choose another --out")
+    if os.path.exists(summary_path):
+        with open(summary_path) as f:
+            wall = json.load(f)["wall_s"]
+        print(f"[{step['name']}] done before ({wall:.0f} s): kept")
+        step["kept"] = True
+        return wall
+    resume = has_checkpoint(workdir)
+    if not resume and os.path.exists(os.path.join(workdir, "config.json")):
+        import shutil
+
+        print(f"[{step['name']}] interrupted before its first checkpoint: starting it again")
+        shutil.rmtree(workdir)
+    print(f"[{step['name']}] {step['what']}: {flags(step['cfg'])}" + (" (resuming)" if resume else ""))
+    summary = run_experiment(config, workdir, resume=resume, progress=progress,
+                             print_fn=lambda s: None)
+    return summary["wall_s"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="the same protocol, tiny: a few episodes, 2 seeds")
+    p.add_argument("--out", default=None, help="folder of the protocol's workdirs (default runs/reproduce[-quick])")
+    p.add_argument("--report", default=None, help="where RESULTS.md goes (default docs/RESULTS.md; with --quick, "
+                   "OUT/RESULTS.md); figures go to figures/ beside it")
+    p.add_argument("--beyond", action="store_true", help="also train and evaluate D3QN‡ with eta = 1e-4, where "
+                   "R_aug's uncertainty term is not saturated for this filter (beyond the paper; about 17 min more)")
+    p.add_argument("--seed", type=int, default=0, help="first training seed and the evaluation seed (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = p.parse_args(argv)
+    sizes = QUICK if args.quick else FULL
+    out = args.out or os.path.join("runs", "reproduce-quick" if args.quick else "reproduce")
+    if args.report:
+        report = args.report
+    elif args.quick:
+        report = os.path.join(out, "RESULTS.md")
+    else:
+        report = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "RESULTS.md")
+    if args.seed < 0:
+        print("error: --seed must be >= 0", file=sys.stderr)
+        return 2
+    os.makedirs(out, exist_ok=True)
+    t0 = time.time()
+    steps = protocol(sizes, args.beyond)
+    for step in steps:
+        step["cfg"]["seed"] = args.seed
+        step["wall_s"] = run_step(step, out, sizes, progress=not args.no_progress)
+    results = evaluate(out, sizes, args.seed, [s["name"] for s in steps])
+    command = "python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
+    write(report, out, results, steps, command, time.time() - t0)
+    print(f"report: {report}")
+    return 0
+
+
+def evaluate(out: str, sizes: dict, seed: int, trained: list[str]) -> dict:
+    from activeslam.evaluation import evaluate_workdirs, load_results, write_results
+
+    t = time.time()
+    labels = {name: label for name, label in LABELS.items() if name in trained}
+    workdirs = [os.path.join(out, name) for name in labels]
+    names = {os.path.join(out, name): label for name, label in labels.items()}
+    path = os.path.join(out, "results.json")
+    if os.path.exists(path):
+        kept = load_results(path)
+        c = kept["config"]
+        newest = max(os.path.getmtime(os.path.join(w, "summary.json")) for w in workdirs)
+        if (c["workdirs"] == workdirs and c["maps"] == list(MAPS) and c["episodes"] == sizes["eval_episodes"]
+                and c["seed"] == seed and os.path.getmtime(path) > newest and "wall_s" in kept):
+            print(f"[evaluate] done before ({kept['wall_s']:.0f} s): kept")
+            kept["kept"] = True
+            return kept
+    print(f"[evaluate] {', '.join(labels.values())} in {', '.join(MAPS)}: {sizes['eval_episodes']} greedy episodes "
+          "per seed, SLAM on")
+    results = evaluate_workdirs(workdirs, list(MAPS), sizes["eval_episodes"], seed=seed, names=names)
+    results["wall_s"] = time.time() - t
+    write_results(results, os.path.join(out, "results.json"))
+    return results
+
+
+def write(report: str, out: str, results: dict, steps: list[dict], command: str, wall_s: float) -> None:
+    import numpy as np
+
+    from activeslam import figures as eval_figures
+    from activeslam import training_plots as tp
+    from activeslam.agents.experiment import load_step_logs
+    from activeslam.report import write_report
+
+    fig_dir = os.path.join(os.path.dirname(os.path.abspath(report)), "figures")
+    figs = {}
+    trad = load_step_logs(os.path.join(out, "ql_rf_env2"), "entropy")[0]
+    unc = load_step_logs(os.path.join(out, "ql_aug_env2"), "entropy")[0]
+    figs["Fig. 3: occurrence of the filter's entropy along Q-learning's training episodes in env2 "
+         "(left: R_F; right: entropy reward)"] = tp.save(tp.fig3_entropy_occurrence(trad, unc),
+                                                          os.path.join(fig_dir, "fig3_entropy.png"))
+    curves = {LABELS[n]: os.path.join(out, n) for n in ("dqn", "ddqn", "d3qn")}
+    figs["Fig. 4: training curves in env1 (R_F; mean over seeds, moving average bold, ±1 std shaded)"] = tp.save(
+        tp.fig4_training_curves(curves), os.path.join(fig_dir, "fig4_training.png"))
+    env2 = results["maps"]["env2"]["agents"]
+    baselines = {a: (env2[a]["summary"]["return"]["mean"], env2[a]["summary"]["return"]["std"])
+                 for a in ("DQN", "DDQN", "D3QN") if a in env2}
+    figs["Fig. 5: DQN† retraining in env2, beside the greedy test returns of the agents trained in env1"] = tp.save(
+        tp.fig5_retraining(os.path.join(out, "dqn_env2"), baselines), os.path.join(fig_dir, "fig5_retraining.png"))
+    figs["Fig. 6: D-opt per step, mean and 95 % CI over the evaluation episodes"] = eval_figures.save_figure(
+        eval_figures.fig6_grid(results), os.path.join(fig_dir, "fig6_dopt.png"))
+    figs["Fig. 7: first evaluation episode of seed 0: start (red circle), trajectory (arrows), resampling "
+         "(black stars), 95 % xy uncertainty ellipses (yellow); top D3QN, bottom D3QN‡"] = eval_figures.save_figure(
+        eval_figures.fig7_grid(results, agents=["D3QN", "D3QN‡"]), os.path.join(fig_dir, "fig7_maps.png"))
+    protocol_rows = [dict(name=s["name"], what=s["what"], flags=flags({k: v for k, v in s["cfg"].items() if k != "seed"}),
+                          seeds=s["cfg"]["seeds"], wall_s=s["wall_s"], kept=s.get("kept", False),
+                          beyond=s["name"] == "d3qn_aug_eta") for s in steps]
+    protocol_rows.append(dict(name="evaluate", what="greedy evaluation, SLAM on", flags=f"--maps {','.join(MAPS)} "
+                              f"--episodes {results['config']['episodes']}", seeds="all", wall_s=results["wall_s"],
+                              kept=results.get("kept", False)))
+    h_rf = np.concatenate(trad).mean() if trad else float("nan")
+    h_aug = np.concatenate(unc).mean() if unc else float("nan")
+    notes = [f"Q-learning in env2 (Fig. 3): mean entropy of Σ per step {h_rf:.2f} nats with R_F, {h_aug:.2f} "
+             "with the entropy reward (lower is more certain). The entropy of a 3-D Gaussian with our Σ is "
+             "negative, so tanh(1 / H) is negative and grows toward 0 as H falls: lower entropy still pays more."]
+    for name, eta in (("d3qn_aug", 0.01), ("d3qn_aug_eta", ETA_SCALED)):
+        if not os.path.isdir(os.path.join(out, name, "steps")) or name not in [s["name"] for s in steps]:
+            continue
+        d = np.concatenate([np.concatenate(run) for run in load_step_logs(os.path.join(out, name), "d_opt")])
+        term = np.tanh(eta / np.maximum(d, 1e-30))
+        saturated = (term > 0.99).mean()
+        text = (f"R_aug's uncertainty term while training {LABELS[name]} (η = {eta:g}): D-opt per step median "
+                f"{np.median(d):.2g} (5-95 %: {np.percentile(d, 5):.2g}-{np.percentile(d, 95):.2g}); tanh(η / D-opt) "
+                f"median {np.median(term):.3f}, above 0.99 on {100 * saturated:.0f} % of the steps. ")
+        if saturated > 0.95:
+            text += ("The term is then a constant bonus of about +1 for every step survived and carries no "
+                     "information about uncertainty: whatever this agent does differently from the control D3QN+ "
+                     "(trained as long on R_F) comes from that survival bonus, not from seeking low D-opt. The "
+                     "paper's η suits gmapping's Σ in ROS (referenced to the previous pose, another scale), not this "
+                     "filter's.")
+        elif saturated > 0.5:
+            text += (f"Still saturated on most steps: an informative η for this filter would be nearer the median "
+                     f"D-opt (about {np.median(d):.0e}); not run here.")
+        notes.append(text)
+    notes.append("The R_F agents are the `python -m experiments.train` runs of docs/LEARNERS.md; every deep agent "
+                 "starts from the heuristic initialisation with the DQfD margin term (the paper: D3QN only).")
+    write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
