@@ -53,7 +53,9 @@ def test_rerunning_keeps_finished_steps(quick, capsys):
     t = time.perf_counter()
     assert reproduce.main(["--quick", "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
-    assert printed.count("done before") == len(reproduce.protocol(reproduce.QUICK))
+    # Every training step and the evaluation are kept; only the report is redrawn.
+    assert printed.count("done before") == len(reproduce.protocol(reproduce.QUICK)) + 1
+    assert "[evaluate] done before" in printed
     results = json.loads((out / "results.json").read_text())
     assert results["config"]["episodes"] == reproduce.QUICK["eval_episodes"]
 
