@@ -9,7 +9,6 @@ Table 3 (``PAPER_TABLE3``) for comparison only.
 from __future__ import annotations
 
 import os
-from typing import Any
 
 import numpy as np
 
@@ -189,6 +188,3 @@ def write_report(path: str, results: dict, figures: dict[str, str], *, command: 
     os.replace(tmp, path)
     return text
 
-
-def claims_as_json(results: dict) -> list[dict[str, Any]]:
-    return [dict(c, held=bool(c["held"])) for c in check_claims(results)]

@@ -89,9 +89,7 @@ def flags(cfg: dict) -> str:
 
 def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
     """Train one step (or resume it, or keep it if done); returns its training wall time (s)."""
-    from activeslam.agents.experiment import ExperimentConfig, has_checkpoint, run_experiment
-
-    from activeslam.agents.experiment import load_config
+    from activeslam.agents.experiment import ExperimentConfig, has_checkpoint, load_config, run_experiment
 
     workdir = os.path.join(out, step["name"])
     # The train CLI's defaults otherwise: a step is exactly `python -m experiments.train FLAGS`.

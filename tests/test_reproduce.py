@@ -49,8 +49,7 @@ def test_quick_protocol_writes_every_table_and_figure(quick):
 
 
 def test_rerunning_keeps_finished_steps(quick, capsys):
-    out, first = quick
-    t = time.perf_counter()
+    out, _ = quick
     assert reproduce.main(["--quick", "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     # Every training step and the evaluation are kept; only the report is redrawn.
