@@ -1,8 +1,8 @@
 """Greedy evaluation of trained agents with the SLAM on (Table 3, Fig. 6 and Fig. 7 data).
 
 :func:`evaluate_workdirs` is what ``python -m experiments.evaluate`` calls. For every map and
-every agent of the given training workdirs (:func:`activeslam.agents.experiment.restore_experiment`)
-it runs ``episodes`` greedy episodes per trained seed in :class:`~activeslam.world.env.ActiveSLAMEnv`
+every agent of the given training workdirs (:func:`activeslam.runs.checkpoints.load_policy`)
+it runs ``episodes`` greedy episodes per trained seed in :class:`~activeslam.task.env.ActiveSLAMEnv`
 with ``slam=True`` and ground-truth coverage, and reports
 
 * per seed (one trained run): success rate (coverage > 95 % at least once, the paper's SR),
@@ -17,7 +17,7 @@ with ``slam=True`` and ground-truth coverage, and reports
 * for Fig. 7, the first ``keep_trajectories`` episodes of the lowest seed: true and SLAM
   poses, the filter's xy covariance block and the resampling flags per step.
 
-The rollout (:func:`rollout`) is one jitted program per (agent group, map): every run of the
+The rollout (:func:`rollout`, over :func:`activeslam.agents.rollout.greedy_rollout`) is one jitted program per (agent group, map): every run of the
 group and every episode in lockstep (``vmap``), stepping in chunks of ``chunk_steps``
 decisions (a ``lax.scan``) inside a ``lax.while_loop`` that stops once every episode of the
 batch has ended, so that early collisions (env3) do not pay for 500 steps. Agents whose
@@ -32,7 +32,7 @@ Results (a JSON-able dict; NaN is written as null)::
 
     schema: "activeslam.evaluation/1"
     config: {workdirs, maps, episodes, seed, keep_trajectories, slam: true, policy: "greedy"}
-    machine: activeslam.benchmarks.machine_info()
+    machine: activeslam.runs.machine.machine_info()
     agents: {label: {workdir, agent (the trained agent's name), seeds [trained seeds]}}
     maps: {map (as given: a name or a path): {
         max_steps, success_coverage, start_pose [x, y, theta],
@@ -76,10 +76,17 @@ from typing import Any, Callable, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
+
+from activeslam.agents.rollout import fold_in_keys, greedy_rollout
+from activeslam.runs.checkpoints import Policy, load_policy
+from activeslam.runs.config import has_checkpoint
+from activeslam.runs.machine import machine_info
+from activeslam.slam import SLAMConfig
+from activeslam.task.env import ActiveSLAMEnv, TaskConfig
+from activeslam.uncertainty import CRITERION_KEYS
+from activeslam.world.io import load_map
 
 SCHEMA = "activeslam.evaluation/1"
-CRITERIA = ("d_opt", "a_opt", "t_opt", "e_opt", "entropy")
 Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal
 SEED_FIELDS = ["map", "agent", "workdir", "seed", "episodes", "success_rate", "steps", "return", "collision_rate",
                "resamples", "d_opt_mean", "coverage_final"]
@@ -91,39 +98,14 @@ class EvaluationError(ValueError):
 
 
 # ---------------------------------------------------------------------------- the rollout
-@struct.dataclass
-class StepRecord:
-    """What one decision of one greedy episode records (leaves gain leading axes when stacked).
-
-    Fields (per step, after the action):
-      alive: bool[] the step belongs to the episode (False once it has collided or truncated).
-      action: i32[] the greedy action.
-      pose: f32[3] true pose (x, y, theta) in metres and radians.
-      slam_pose: f32[3] the filter's mean pose.
-      sigma: f32[3, 3] the filter's covariance over (x, y, theta) (Eq. 13-14).
-      d_opt, a_opt, t_opt, e_opt, entropy: f32[] the criteria of ``sigma`` (Eq. 1-5).
-      n_eff: f32[] effective sample size.
-      resampled: bool[] the filter resampled at this step.
-      coverage: f32[] ground-truth coverage fraction after this step.
-      collision: bool[] the step ended in a collision.
-      extrinsic_reward: f32[] R_F (Eq. 11).
-    """
-
-    alive: jnp.ndarray
-    action: jnp.ndarray
-    pose: jnp.ndarray
-    slam_pose: jnp.ndarray
-    sigma: jnp.ndarray
-    d_opt: jnp.ndarray
-    a_opt: jnp.ndarray
-    t_opt: jnp.ndarray
-    e_opt: jnp.ndarray
-    entropy: jnp.ndarray
-    n_eff: jnp.ndarray
-    resampled: jnp.ndarray
-    coverage: jnp.ndarray
-    collision: jnp.ndarray
-    extrinsic_reward: jnp.ndarray
+def step_record(action, reward, terminated, truncated, info) -> dict:
+    """What one decision of one greedy episode records (``info``: the task's StepInfo with the
+    filter on): ``action`` i32[], true ``pose`` and the filter's ``slam_pose`` f32[3], its
+    ``sigma`` f32[3, 3] (Eq. 13-14), every criterion of it (``d_opt``, ...: Eq. 1-5), ``n_eff``,
+    ``resampled``, ground-truth ``coverage``, ``collision`` and ``extrinsic_reward`` (R_F)."""
+    return dict(action=action, pose=info.pose, slam_pose=info.slam_pose, sigma=info.sigma, **info.criteria,
+                n_eff=info.n_eff, resampled=info.resampled, coverage=info.coverage, collision=info.collision,
+                extrinsic_reward=info.extrinsic_reward)
 
 
 def episode_keys(seed: int, train_seeds: Sequence[int], episodes: Sequence[int] | int) -> jax.Array:
@@ -134,90 +116,14 @@ def episode_keys(seed: int, train_seeds: Sequence[int], episodes: Sequence[int] 
     return jax.vmap(lambda k: jax.vmap(lambda i: jax.random.fold_in(k, i))(idx))(per_run)
 
 
-def rollout(
-    env: Any,
-    greedy_action: Callable[[Any, jnp.ndarray], jnp.ndarray],
-    agent_states: Any,
-    keys: jax.Array,
-    params: Any,
-    max_steps: int,
-    chunk_steps: int = 25,
-) -> StepRecord:
-    """Greedy episodes of R agents, N episodes each, in lockstep (pure; jit it).
-
-    Args:
-      env: an :class:`~activeslam.world.env.ActiveSLAMEnv` with ``slam=True`` (static).
-      greedy_action: ``(agent_state, obs f32[E, n_beams]) -> i32[E]`` (static), e.g.
-        ``trainer.agent.greedy_action``.
-      agent_states: the learners' states, leaves with a leading run axis [R, ...].
-      keys: typed PRNG keys [R, N], one per episode (:func:`episode_keys`).
-      params: the env's :class:`~activeslam.world.env.EnvParams` (one map).
-      max_steps: decisions per episode at most (static; ``int(params.max_steps)``).
-      chunk_steps: decisions per ``lax.scan`` chunk between the checks that every episode
-        has ended (static; the result does not depend on it).
-
-    Returns:
-      a :class:`StepRecord` with leaves [R, N, max_steps, ...]. Values where ``alive`` is
-      False (after the episode ended) are the env's continued steps: mask them.
-    """
-    n_chunks = -(-max_steps // chunk_steps)
-    padded = n_chunks * chunk_steps
-    r, n = keys.shape
-
-    def reset_one(key):
-        k_reset, k_steps = jax.random.split(key)
-        obs, state = env.reset(k_reset, params)
-        return obs, state, k_steps
-
-    obs, state, step_keys = jax.vmap(jax.vmap(reset_one))(keys)
-
-    def act(agent_state, obs_n):  # one run, its N episodes: obs_n f32[N, n_beams]
-        return greedy_action(agent_state, obs_n.astype(jnp.float32))
-
-    def env_step(key, state, action):
-        obs, state, _, terminated, truncated, info = env.step(key, state, action, params)
-        return obs, state, terminated | truncated, info
-
-    batched_step = jax.vmap(jax.vmap(env_step))
-
-    def one_step(carry, t):
-        obs, state, alive = carry
-        action = jax.vmap(act)(agent_states, obs)
-        k = jax.vmap(jax.vmap(lambda kk: jax.random.fold_in(kk, t)))(step_keys)
-        obs, state, done, info = batched_step(k, state, action)
-        record = StepRecord(
-            alive=alive,
-            action=action,
-            pose=info["pose"],
-            slam_pose=info["slam_pose"],
-            sigma=info["sigma"],
-            **{c: info[c] for c in CRITERIA},
-            n_eff=info["n_eff"],
-            resampled=info["resampled"],
-            coverage=info["coverage"],
-            collision=info["collision"],
-            extrinsic_reward=info["extrinsic_reward"],
-        )
-        return (obs, state, alive & ~done & (t + 1 < max_steps)), record
-
-    example = jax.eval_shape(lambda c: one_step(c, jnp.zeros((), jnp.int32))[1], (obs, state, jnp.ones((r, n), bool)))
-    buffer = jax.tree.map(lambda s: jnp.zeros((padded,) + s.shape, s.dtype), example)
-
-    def cond(carry):
-        c, _, _, alive, _ = carry
-        return (c < n_chunks) & jnp.any(alive)
-
-    def body(carry):
-        c, obs, state, alive, buffer = carry
-        t0 = c * chunk_steps
-        (obs, state, alive), recs = jax.lax.scan(one_step, (obs, state, alive), t0 + jnp.arange(chunk_steps))
-        buffer = jax.tree.map(lambda b, x: jax.lax.dynamic_update_slice_in_dim(b, x, t0, 0), buffer, recs)
-        return c + 1, obs, state, alive, buffer
-
-    init = (jnp.zeros((), jnp.int32), obs, state, jnp.ones((r, n), bool), buffer)
-    *_, buffer = jax.lax.while_loop(cond, body, init)
-    # Time-major [T, R, N, ...] -> [R, N, T, ...]; steps never run keep alive = False.
-    return jax.tree.map(lambda b: jnp.moveaxis(b[:max_steps], 0, 2), buffer)
+def rollout(env: Any, greedy_action: Callable, agent_states: Any, keys: jax.Array, params: Any, max_steps: int,
+            chunk_steps: int = 25) -> dict:
+    """Greedy episodes of R agents, N episodes each (keys [R, N]: :func:`episode_keys`), with
+    the filter on: ``{"alive", **step_record}`` with leaves [R, N, max_steps, ...] (pure; jit it).
+    Step ``t`` of an episode uses the key ``fold_in(episode_key's step key, t)``."""
+    alive, rec = greedy_rollout(env, greedy_action, agent_states, keys, params, max_steps, step_record,
+                                step_keys=fold_in_keys, chunk_steps=chunk_steps)
+    return {"alive": alive, **rec}
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -287,10 +193,12 @@ _COMPILED: dict[Any, Any] = {}
 @dataclasses.dataclass
 class _Source:
     workdir: str
-    trainer: Any
-    runs: Any
-    labels: list[tuple[str, int]]
+    policy: Policy
     display: dict[str, str]  # agent name -> display label
+
+    @property
+    def labels(self) -> list[tuple[str, int]]:
+        return self.policy.labels
 
 
 def _norm(path: str) -> str:
@@ -300,10 +208,6 @@ def _norm(path: str) -> str:
 def check_inputs(workdirs: Sequence[str], maps: Sequence[str], episodes: int,
                  names: dict[str, str] | None = None) -> None:
     """Raise :class:`EvaluationError` (one line) before anything is computed or written."""
-    from activeslam.agents.experiment import has_checkpoint
-    from activeslam.slam import SLAMConfig
-    from activeslam.world.io import load_map
-
     if not workdirs:
         raise EvaluationError("--workdir: give at least one training workdir")
     if not maps:
@@ -338,12 +242,11 @@ def check_inputs(workdirs: Sequence[str], maps: Sequence[str], episodes: int,
 
 
 def _load_sources(workdirs: Sequence[str], names: dict[str, str] | None) -> list[_Source]:
-    from activeslam.agents.experiment import restore_experiment
-
     names = {_norm(k): v for k, v in (names or {}).items()}
     sources = []
     for w in workdirs:
-        trainer, runs, labels = restore_experiment(w)
+        policy = load_policy(w)
+        labels = policy.labels
         agents = list(dict.fromkeys(a for a, _ in labels))
         override = names.get(_norm(w))
         if override is not None and len(agents) > 1:
@@ -352,7 +255,7 @@ def _load_sources(workdirs: Sequence[str], names: dict[str, str] | None) -> list
             display = {agents[0]: override}
         else:
             display = {a: a for a in agents}
-        sources.append(_Source(w, trainer, runs, labels, display))
+        sources.append(_Source(w, policy, display))
     # Two workdirs of the same agent without names: tell them apart by the workdir's name.
     counts: dict[str, int] = {}
     for s in sources:
@@ -369,15 +272,19 @@ def _load_sources(workdirs: Sequence[str], names: dict[str, str] | None) -> list
 
 def _group_key(source: _Source):
     """Sources whose greedy policy is the same function of a same-shaped state share a program."""
-    agent = source.trainer.agent
+    agent = source.policy.agent
     config = getattr(agent, "config", None)
     shape = config.shape_key() if hasattr(config, "shape_key") else config
-    leaves = tuple((tuple(x.shape[1:]), str(x.dtype)) for x in jax.tree.leaves(source.runs.agent))
-    # The evaluation env derived from the training one: its reward and criterion do not matter
-    # (every run is evaluated on R_F), so D3QN and D3QN‡ (R_aug) share a program.
-    env_cfg = dataclasses.replace(source.trainer.env.config, slam=True, coverage=True, reward="extrinsic", criterion="d")
+    leaves = tuple((tuple(x.shape[1:]), str(x.dtype)) for x in jax.tree.leaves(source.policy.states))
+    # Every run is evaluated on R_F with the filter on, so D3QN and D3QN‡ (R_aug) share a program.
     return (type(agent).__name__, repr(shape), repr(getattr(agent, "network", None)),
-            jax.tree.structure(source.runs.agent), leaves, repr(env_cfg))
+            jax.tree.structure(source.policy.states), leaves, repr(_eval_config(source, {})))
+
+
+def _eval_config(source: _Source, static: dict) -> TaskConfig:
+    """The evaluation env's static config: the training world's, with the filter and coverage on."""
+    trained = source.policy.config.env_settings()[0]
+    return TaskConfig(**{**trained, **static, "slam": True, "coverage": True})
 
 
 def _groups(sources: list[_Source]) -> list[list[_Source]]:
@@ -403,7 +310,7 @@ def _compiled_rollout(source: _Source, env: Any, max_steps: int, chunk_steps: in
     except TypeError:
         key = None
     if key is None or key not in _COMPILED:
-        fn = jax.jit(functools.partial(rollout, env, source.trainer.agent.greedy_action, max_steps=max_steps,
+        fn = jax.jit(functools.partial(rollout, env, source.policy.agent.greedy_action, max_steps=max_steps,
                                        chunk_steps=chunk_steps))
         compiled = fn.lower(states, keys, params).compile()
         if key is None:
@@ -429,6 +336,7 @@ def evaluate_workdirs(
     *,
     max_envs: int = 256,
     chunk_steps: int = 25,
+    overrides: dict | None = None,
     print_fn: Callable[[str], None] | None = print,
 ) -> dict:
     """Greedy evaluation of every agent of ``workdirs`` on every map, with the SLAM on.
@@ -443,14 +351,13 @@ def evaluate_workdirs(
       max_envs: environments stepped together at most (memory: about 6.5 MB of particle
         maps per environment in env1); episodes run in batches of ``max_envs // runs``.
       chunk_steps: decisions per scan chunk between early-exit checks.
+      overrides: ``{"SCOPE.FIELD": value}`` (``--set``, :func:`activeslam.runs.config.parse_overrides`)
+        applied to the evaluation env on top of each training run's own.
       print_fn: where the progress lines go (None: silent).
 
     Returns:
       the JSON-able results dict (its keys: the module docstring).
     """
-    from activeslam.benchmarks import machine_info
-    from activeslam.world.env import ActiveSLAMEnv
-
     check_inputs(workdirs, maps, episodes, names)
     if keep_trajectories < 0 or max_envs < 1 or chunk_steps < 1:
         raise EvaluationError("keep_trajectories must be >= 0, max_envs and chunk_steps >= 1")
@@ -459,7 +366,8 @@ def evaluate_workdirs(
     results: dict[str, Any] = {
         "schema": SCHEMA,
         "config": {"workdirs": list(workdirs), "maps": list(maps), "episodes": int(episodes), "seed": int(seed),
-                   "keep_trajectories": int(keep_trajectories), "slam": True, "policy": "greedy"},
+                   "keep_trajectories": int(keep_trajectories), "slam": True, "policy": "greedy",
+                   "overrides": dict(overrides or {})},
         "machine": machine_info(),
         "agents": {},
         "maps": {},
@@ -472,14 +380,19 @@ def evaluate_workdirs(
         map_entry: dict[str, Any] = {"agents": {}}
         results["maps"][map_name] = map_entry
         for group in groups:
-            base = group[0].trainer
-            env = ActiveSLAMEnv(dataclasses.replace(base.env.config, slam=True, coverage=True, reward="extrinsic"))
-            params = env.make_params(map_name)
+            trained = dataclasses.replace(group[0].policy.config, overrides={**group[0].policy.config.overrides,
+                                                                               **(overrides or {})})
+            static, values = trained.env_settings()
+            env = ActiveSLAMEnv(_eval_config(group[0], static))
+            try:
+                params = env.make_params(map_name, **values)
+            except (TypeError, ValueError) as err:
+                raise EvaluationError(f"--set: {err}") from None
             max_steps = int(params.max_steps)
             map_entry.update(max_steps=max_steps, success_coverage=float(params.success_coverage),
                              start_pose=_rounded(np.asarray(params.map.start_pose)))
             labels = [(s, a, sd) for s in group for a, sd in s.labels]
-            states = jax.tree.map(lambda *x: jnp.concatenate(x), *[s.runs.agent for s in group])
+            states = jax.tree.map(lambda *x: jnp.concatenate(x), *[s.policy.states for s in group])
             n_runs = len(labels)
             batch = max(1, min(episodes, max_envs // n_runs))
             t0, cpu0 = time.perf_counter(), time.process_time()
@@ -489,8 +402,7 @@ def evaluate_workdirs(
                 if start == 0:
                     compiled = _compiled_rollout(group[0], env, max_steps, chunk_steps, states, keys, params)
                     compile_s = time.perf_counter() - t0
-                rec = jax.device_get(compiled(states, keys, params))
-                parts.append(dataclasses.asdict(rec))
+                parts.append(jax.device_get(compiled(states, keys, params)))
             rec = {k: np.concatenate([p[k] for p in parts], axis=1)[:, :episodes] for k in parts[0]}
             wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
             env_steps = int(rec["alive"].sum())
@@ -528,7 +440,7 @@ def _agent_entry(rec: dict, seeds: list[int], map_name: str, label: str, workdir
     alive = flat(rec["alive"])
     t_max = int(alive.sum(-1).max())
     per_step: dict[str, Any] = {}
-    for c in CRITERIA:
+    for c in CRITERION_KEYS:
         st = per_step_stats(flat(rec[c])[:, :t_max], alive[:, :t_max])
         per_step["n"] = [int(v) for v in st["n"]]
         per_step[c] = {"mean": _rounded(st["mean"]), "ci95": _rounded(st["ci95"])}

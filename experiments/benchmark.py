@@ -101,7 +101,7 @@ def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, 
         "step for that environment: gmapping's motion model on every particle, the hill-climbing",
         "scan matcher with its whole iteration budget, weights, resampling when due, Σ and the",
         "criteria, and the map update. gmapping (C++, 5 particles) processes about 130 scans/s",
-        "on one core (docs: reference/anchors.md).",
+        "on one core.",
         "",
         *lines,
         "",
@@ -213,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-write", action="store_true", help="print only; leave docs/BENCHMARKS.md alone")
     args = parser.parse_args(argv)
 
-    from activeslam.benchmarks import benchmark_env, machine_info, raycast_accuracy
+    from activeslam.bench.world import benchmark_env, raycast_accuracy
+    from activeslam.runs.machine import machine_info
 
     command = "python -m experiments.benchmark " + " ".join(argv if argv is not None else sys.argv[1:])
     if args.what == "env":
@@ -223,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
             rows = benchmark_env(args.map)
         text = env_section(rows, machine_info(), command)
     elif args.what == "slam":
-        from activeslam.slam.benchmark import benchmark_slam
+        from activeslam.bench.slam import benchmark_slam
 
         if args.quick:
             rows, world = benchmark_slam((1,), args.map, steps=2, repeats=1), None
@@ -232,8 +233,8 @@ def main(argv: list[str] | None = None) -> int:
             world = benchmark_env(args.map, sizes=(4096,), coverage_sizes=(), numpy_steps=50)
         text = slam_section(rows, world, machine_info(), command)
     elif args.what == "learner":
-        from activeslam.agents.benchmark import benchmark_learner
-        from activeslam.agents.sb3_reference import benchmark_sb3_dqn, sb3_missing
+        from activeslam.bench.learner import benchmark_learner
+        from activeslam.bench.sb3_reference import benchmark_sb3_dqn, sb3_missing
 
         machine = machine_info()  # before the runs: the load average at start
         if args.quick:

@@ -38,7 +38,7 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
 
     from activeslam.agents import DQN, TrainConfig, Trainer, dqn_config, episodes_from_logs
     from activeslam.agents.envs import CartPole
-    from activeslam.training_plots import moving_average
+    from activeslam.viz.training import moving_average
 
     env = CartPole()
     settings = {**CARTPOLE, **overrides}
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
-    from activeslam.benchmarks import machine_info
+    from activeslam.runs.machine import machine_info
 
     out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed)
     print(f"D3QN on CartPole-v1, {args.episodes} episodes x {args.seeds} seeds in {out['train_s']:.0f} s "

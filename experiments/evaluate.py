@@ -39,6 +39,9 @@ def parser() -> argparse.ArgumentParser:
     a("--figures", default=None, help="also draw Fig. 6 per map and Fig. 7 per map and agent as PNGs into DIR")
     a("--max-envs", type=int, default=256, help="environments stepped together at most (memory: about 6.5 MB "
       "of particle maps each in env1)")
+    a("--set", action="append", default=None, metavar="SCOPE.FIELD=VALUE", dest="overrides",
+      help="set a world, reward, filter or task-shape parameter of the evaluation env (as on train: env.FIELD=V, "
+      "filter.FIELD=V, config.FIELD=V), on top of each training run's own; repeatable; recorded in the results")
     return p
 
 
@@ -71,8 +74,14 @@ def main(argv: list[str] | None = None) -> int:
     from activeslam.evaluation import EvaluationError, check_inputs
 
     workdirs, maps = _split(args.workdir), _split(args.maps)
+    from activeslam.runs.config import ConfigError, parse_overrides
+
     try:
         names = _names(args.names)
+        try:
+            overrides = parse_overrides(args.overrides)
+        except ConfigError as err:
+            raise EvaluationError(str(err)) from None
         check_inputs(workdirs, maps, args.episodes, names)
         if args.trajectories < 0:
             raise EvaluationError(f"--trajectories must be >= 0, got {args.trajectories}")
@@ -90,12 +99,12 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"evaluating {', '.join(workdirs)} on {', '.join(maps)}: {args.episodes} greedy episodes per seed, SLAM on")
     results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
-                                names=names, max_envs=args.max_envs)
+                                names=names, max_envs=args.max_envs, overrides=overrides)
     paths = write_results(results, args.out)
     print(markdown_tables(results))
     print(f"results in {paths['json']}, {paths['csv']} and {paths['markdown']}")
     if args.figures is not None:
-        from activeslam.figures import fig6_dopt, fig6_grid, fig7_grid, fig7_trajectory, save_figure
+        from activeslam.viz.figures import fig6_dopt, fig6_grid, fig7_grid, fig7_trajectory, save_figure
 
         written = [save_figure(fig6_grid(results), os.path.join(args.figures, "fig6.png"))]
         if args.trajectories > 0:

@@ -1,4 +1,4 @@
-"""Reproduce the paper's experiments (SPEC §6): ``python -m experiments.reproduce [--quick]``.
+"""Reproduce the paper's experiments (Sec. 4): ``python -m experiments.reproduce [--quick]``.
 
 The protocol, each step a training workdir under ``--out`` (default ``runs/reproduce``,
 ``runs/reproduce-quick`` with ``--quick``):
@@ -39,7 +39,7 @@ LABELS = {"dqn": "DQN", "ddqn": "DDQN", "d3qn": "D3QN", "d3qn_aug": "D3QN‡", "
 # Beyond the paper: with our filter's Σ, D-opt is ~1e-4 along an episode, so the paper's η = 0.01
 # makes tanh(η / D-opt) ≈ 1 (the uncertainty term is a constant); η = 1e-4, one value for every
 # map, puts it in tanh's sensitive range.
-ETA_SCALED = 1e-4
+ETA_SCALED = 1e-4  # beyond the paper: R_aug with a smaller eta than its default (rewards.ETA)
 MAPS = ("env1", "env2", "env3")
 
 
@@ -89,7 +89,8 @@ def flags(cfg: dict) -> str:
 
 def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
     """Train one step (or resume it, or keep it if done); returns its training wall time (s)."""
-    from activeslam.agents.experiment import ExperimentConfig, has_checkpoint, load_config, run_experiment
+    from activeslam.runs.config import ExperimentConfig, has_checkpoint, load_config
+    from activeslam.runs.experiment import run_experiment
 
     workdir = os.path.join(out, step["name"])
     # The train CLI's defaults otherwise: a step is exactly `python -m experiments.train FLAGS`.
@@ -186,25 +187,27 @@ def evaluate(out: str, sizes: dict, seed: int, trained: list[str]) -> dict:
 def write(report: str, out: str, results: dict, steps: list[dict], command: str, wall_s: float) -> None:
     import numpy as np
 
-    from activeslam import figures as eval_figures
-    from activeslam import training_plots as tp
-    from activeslam.agents.experiment import load_step_logs
     from activeslam.report import write_report
+    from activeslam.runs.logs import load_step_logs
+    from activeslam.task.rewards import ETA
+    from activeslam.viz import figures as eval_figures
+    from activeslam.viz import save_figure
+    from activeslam.viz import training as tp
 
     fig_dir = os.path.join(os.path.dirname(os.path.abspath(report)), "figures")
     figs = {}
     trad = load_step_logs(os.path.join(out, "ql_rf_env2"), "entropy")[0]
     unc = load_step_logs(os.path.join(out, "ql_aug_env2"), "entropy")[0]
     figs["Fig. 3: occurrence of the filter's entropy along Q-learning's training episodes in env2 "
-         "(left: R_F; right: entropy reward)"] = tp.save(tp.fig3_entropy_occurrence(trad, unc),
+         "(left: R_F; right: entropy reward)"] = save_figure(tp.fig3_entropy_occurrence(trad, unc),
                                                           os.path.join(fig_dir, "fig3_entropy.png"))
     curves = {LABELS[n]: os.path.join(out, n) for n in ("dqn", "ddqn", "d3qn")}
-    figs["Fig. 4: training curves in env1 (R_F; mean over seeds, moving average bold, ±1 std shaded)"] = tp.save(
+    figs["Fig. 4: training curves in env1 (R_F; mean over seeds, moving average bold, ±1 std shaded)"] = save_figure(
         tp.fig4_training_curves(curves), os.path.join(fig_dir, "fig4_training.png"))
     env2 = results["maps"]["env2"]["agents"]
     baselines = {a: (env2[a]["summary"]["return"]["mean"], env2[a]["summary"]["return"]["std"])
                  for a in ("DQN", "DDQN", "D3QN") if a in env2}
-    figs["Fig. 5: DQN† retraining in env2, beside the greedy test returns of the agents trained in env1"] = tp.save(
+    figs["Fig. 5: DQN† retraining in env2, beside the greedy test returns of the agents trained in env1"] = save_figure(
         tp.fig5_retraining(os.path.join(out, "dqn_env2"), baselines), os.path.join(fig_dir, "fig5_retraining.png"))
     figs["Fig. 6: D-opt per step, mean and 95 % CI over the evaluation episodes"] = eval_figures.save_figure(
         eval_figures.fig6_grid(results), os.path.join(fig_dir, "fig6_dopt.png"))
@@ -222,7 +225,7 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
     notes = [f"Q-learning in env2 (Fig. 3): mean entropy of Σ per step {h_rf:.2f} nats with R_F, {h_aug:.2f} "
              "with the entropy reward (lower is more certain). The entropy of a 3-D Gaussian with our Σ is "
              "negative, so tanh(1 / H) is negative and grows toward 0 as H falls: lower entropy still pays more."]
-    for name, eta in (("d3qn_aug", 0.01), ("d3qn_aug_eta", ETA_SCALED)):
+    for name, eta in (("d3qn_aug", ETA), ("d3qn_aug_eta", ETA_SCALED)):
         if not os.path.isdir(os.path.join(out, name, "steps")) or name not in [s["name"] for s in steps]:
             continue
         d = np.concatenate([np.concatenate(run) for run in load_step_logs(os.path.join(out, name), "d_opt")])

@@ -5,7 +5,7 @@ DIR/map.yaml + DIR/map.pgm (the best particle's grid, ROS map_server) and DIR/ma
 and prints the SE(2)-aligned ATE of the filter and of dead reckoning against the logged
 poses. Example (the Done-when check of the SLAM issue)::
 
-    python -m experiments.slam_log ../shared/data/carmen/intel-corrected.log.gz --out /tmp/intel \
+    python -m experiments.slam_log LOGS/intel-corrected.log.gz --out /tmp/intel \
         --odom-noise 0.05 0.05 0.02
 """
 
@@ -15,6 +15,8 @@ import argparse
 import json
 import math
 import sys
+
+import numpy as np
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -36,7 +38,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--resolution", type=float, default=0.05, help="grid cell size (m)")
     ap.add_argument("--usable-range", type=float, default=30.0, help="longest reading used (m)")
     ap.add_argument(
-        "--resample-threshold", type=float, default=0.5, help="resample when N_eff < this x particles (gmapping 0.5; SPEC/env 0.25)"
+        "--resample-threshold", type=float, default=0.5, help="resample when N_eff < this x particles (gmapping 0.5; the paper and the env 0.25)"
     )
     ap.add_argument("--matcher-iters", type=int, default=18, help="hill-climbing iterations (6 poses each)")
     ap.add_argument("--free-samples", type=int, default=16, help="free-space samples per beam")
@@ -67,7 +69,27 @@ def main(argv: list[str] | None = None) -> dict:
         resample_threshold=args.resample_threshold,
         fov=None if args.fov is None else math.radians(args.fov),
         max_scans=args.max_scans,
+        return_result=True,
     )
+    summary, result, logged = summary
+    if args.out:
+        from pathlib import Path
+
+        from activeslam.slam.offline import best_particle
+        from activeslam.viz.maps import plot_map_and_trajectory
+
+        plot_map_and_trajectory(
+            Path(args.out) / "map.png",
+            np.asarray(result.state.counts[best_particle(result.state)]),
+            np.asarray(result.state.origin),
+            summary["resolution"],
+            result.mu,
+            reference=logged,
+            dead_reckoning=result.dead_reckoning,
+            resampled=result.resampled,
+            title=f"{Path(args.log).name}: ATE {summary['ate_filter']['rmse']:.3f} m "
+            f"(dead reckoning {summary['ate_dead_reckoning']['rmse']:.2f} m)",
+        )
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

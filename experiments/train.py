@@ -3,7 +3,8 @@
 With no flags: a short D3QN run in env1 (100 episodes, 2 seeds, about 1-2 minutes on two
 CPU cores) that prints its summary table. The paper's experiment is
 ``python -m experiments.train --agent d3qn --map env1 --episodes 500 --seeds 5``.
-See ``--help``; the library behind it is :mod:`activeslam.agents.experiment`.
+See ``--help``; the library behind it is :mod:`activeslam.runs` (flag defaults come from
+:class:`activeslam.runs.config.ExperimentConfig`).
 """
 
 from __future__ import annotations
@@ -13,8 +14,13 @@ import os
 import sys
 import time
 
-DEFAULTS = dict(agent="d3qn", reward="extrinsic", map="env1", episodes=100, seeds=2, seed=0, preset="paper",
-                loss="mse", eval_episodes=10, eval_every=1, checkpoint_every=50)
+from activeslam.runs.config import defaults
+
+DEFAULTS = defaults()
+SET_HELP = ("set any world, reward, filter or task-shape parameter, repeatable: env.FIELD=V (world and reward "
+            "constants: lidar_noise_std, odom_noise=a,b,c,d,e, collision_radius, max_steps, eta, ...), filter.FIELD=V "
+            "(the particle filter: resample_threshold, srr, lsigma, ...), config.FIELD=V (static shapes: n_beams, "
+            "slam_particles, slam_matcher_iters, ray_iters, ...); recorded in config.json")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -62,6 +68,7 @@ def parser() -> argparse.ArgumentParser:
       f"(default {DEFAULTS['eval_every']})")
     a("--checkpoint-every", type=int, default=None, help=f"checkpoint every N episodes (default "
       f"{DEFAULTS['checkpoint_every']})")
+    a("--set", action="append", default=None, metavar="SCOPE.FIELD=VALUE", dest="overrides", help=SET_HELP)
     a("--resume", action="store_true", help="continue the killed run in --workdir from its latest checkpoint "
       "(other flags, if given, must match it)")
     a("--no-progress", action="store_true", help="no progress bar")
@@ -71,9 +78,12 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     given = {k: v for k, v in vars(args).items() if v is not None and k not in ("workdir", "resume", "no_progress")}
-    from activeslam.agents.experiment import ConfigError, ExperimentConfig, check_workdir, load_config
+    from activeslam.runs.config import ConfigError, ExperimentConfig, load_config, parse_overrides
+    from activeslam.runs.experiment import check_workdir
 
     try:
+        if "overrides" in given:
+            given["overrides"] = parse_overrides(given["overrides"])
         if args.resume:
             if args.workdir is None:
                 raise ConfigError("--resume needs --workdir (the run to continue)")
@@ -82,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             stored = load_config(args.workdir)
             config = ExperimentConfig(**{**stored.to_json(), **given})
         else:
-            config = ExperimentConfig(**{**DEFAULTS, **given})
+            config = ExperimentConfig(**given)
         config.validate()
         workdir = args.workdir or os.path.join(
             "runs", f"{config.agent.replace(',', '+')}_{os.path.splitext(os.path.basename(config.map))[0]}_"
@@ -92,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    from activeslam.agents.experiment import run_experiment
+    from activeslam.runs.experiment import run_experiment
 
     print(f"training {config.agent} in {config.map}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
     run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)

@@ -8,7 +8,6 @@ import jax
 import numpy as np
 import pytest
 
-from activeslam.agents.experiment import ExperimentConfig, run_experiment
 from activeslam.evaluation import (
     EvaluationError,
     episode_keys,
@@ -18,6 +17,8 @@ from activeslam.evaluation import (
     per_step_stats,
     write_results,
 )
+from activeslam.runs.config import ExperimentConfig
+from activeslam.runs.experiment import run_experiment
 from experiments import evaluate as evaluate_cli
 
 EPISODES = 2
@@ -187,7 +188,7 @@ def test_written_files(results, tmp_path):
 def test_figures_render_to_png(results, tmp_path):
     from matplotlib.figure import Figure
 
-    from activeslam.figures import fig6_dopt, fig7_trajectory, save_figure
+    from activeslam.viz.figures import fig6_dopt, fig7_trajectory, save_figure
 
     f6 = fig6_dopt(results, "env1")
     f7 = fig7_trajectory(results, "env1", "Q*", episode=1, arrow_every=2, ellipse_every=5, ellipse_scale=3)

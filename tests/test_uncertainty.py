@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.spatial.transform import Rotation
 
+from activeslam import se2
 from activeslam import uncertainty as u
 
 SETTINGS = settings(max_examples=50, deadline=None)
@@ -313,7 +314,7 @@ def test_criterion_lookup():
 
 
 def assert_monotone(sa, sb, ad):
-    out = u.compose_covariance(jnp.asarray(sa), jnp.asarray(sb), jnp.asarray(ad))
+    out = se2.compose_covariance(jnp.asarray(sa), jnp.asarray(sb), jnp.asarray(ad))
     np.testing.assert_allclose(np.asarray(out), sa + ad @ sb @ ad.T, rtol=1e-12,
                                atol=1e-12 * np.abs(out).max())
     before, after = all_criteria(jnp.asarray(sa)), all_criteria(out)
@@ -327,14 +328,14 @@ def assert_monotone(sa, sb, ad):
        sb=spd(sizes=st.just(3), batch_shapes=st.just(())), pose=se2_pose())
 def test_monotone_under_se2_composition(sa, sb, pose):
     _, T = pose
-    assert_monotone(sa, sb, np.asarray(u.se2_adjoint(jnp.asarray(T))))
+    assert_monotone(sa, sb, np.asarray(se2.se2_adjoint(jnp.asarray(T))))
 
 
 @SETTINGS
 @given(sa=spd(sizes=st.just(6), batch_shapes=st.just(())),
        sb=spd(sizes=st.just(6), batch_shapes=st.just(())), T=se3_transform())
 def test_monotone_under_se3_composition(sa, sb, T):
-    assert_monotone(sa, sb, np.asarray(u.se3_adjoint(jnp.asarray(T))))
+    assert_monotone(sa, sb, np.asarray(se2.se3_adjoint(jnp.asarray(T))))
 
 
 def test_compose_covariance_broadcasts_and_is_symmetric():
@@ -342,9 +343,9 @@ def test_compose_covariance_broadcasts_and_is_symmetric():
     sa = np.eye(3) * 0.1
     m = rng.normal(size=(4, 3, 3))
     sb = m @ np.swapaxes(m, -1, -2)
-    ad = u.se2_adjoint(u.se2_from_pose(rng.normal(size=4), rng.normal(size=4),
+    ad = se2.se2_adjoint(se2.se2_from_pose(rng.normal(size=4), rng.normal(size=4),
                                        rng.normal(size=4)))
-    out = np.asarray(u.compose_covariance(sa, sb, ad))
+    out = np.asarray(se2.compose_covariance(sa, sb, ad))
     assert out.shape == (4, 3, 3)
     np.testing.assert_array_equal(out, np.swapaxes(out, -1, -2))
 
@@ -357,17 +358,17 @@ def test_compose_covariance_broadcasts_and_is_symmetric():
 @SETTINGS
 @given(xi=se2_tangent())
 def test_se2_hat_vee_match_eq_a5(xi):
-    hat = np.asarray(u.se2_hat(jnp.asarray(xi)))
+    hat = np.asarray(se2.se2_hat(jnp.asarray(xi)))
     np.testing.assert_array_equal(hat, np_se2_hat(xi))
-    np.testing.assert_array_equal(np.asarray(u.se2_vee(hat)), xi)
+    np.testing.assert_array_equal(np.asarray(se2.se2_vee(hat)), xi)
 
 
 @SETTINGS
 @given(xi=se2_tangent())
 def test_se2_exp_matches_expm(xi):
-    got = np.asarray(u.se2_exp(jnp.asarray(xi)))
+    got = np.asarray(se2.se2_exp(jnp.asarray(xi)))
     np.testing.assert_allclose(got, scipy.linalg.expm(np_se2_hat(xi)), rtol=0, atol=1e-12)
-    got32 = np.asarray(u.se2_exp(jnp.asarray(xi, jnp.float32)))
+    got32 = np.asarray(se2.se2_exp(jnp.asarray(xi, jnp.float32)))
     assert got32.dtype == np.float32
     np.testing.assert_allclose(got32, scipy.linalg.expm(np_se2_hat(xi)), rtol=0, atol=5e-6)
 
@@ -376,7 +377,7 @@ def test_se2_exp_matches_expm(xi):
 @given(xi=se2_tangent())
 def test_se2_log_inverts_exp(xi):
     assume(abs(xi[2]) < np.pi - 1e-6)
-    back = np.asarray(u.se2_log(u.se2_exp(jnp.asarray(xi))))
+    back = np.asarray(se2.se2_log(se2.se2_exp(jnp.asarray(xi))))
     np.testing.assert_allclose(back, xi, rtol=0, atol=1e-10)
 
 
@@ -384,13 +385,13 @@ def test_se2_log_inverts_exp(xi):
 @given(pose=se2_pose())
 def test_se2_exp_inverts_log_and_pose_helpers(pose):
     (x, y, th), T = pose
-    np.testing.assert_allclose(np.asarray(u.se2_from_pose(x, y, th)), T, atol=1e-15)
-    back = np.asarray(u.se2_to_pose(jnp.asarray(T)))
+    np.testing.assert_allclose(np.asarray(se2.se2_from_pose(x, y, th)), T, atol=1e-15)
+    back = np.asarray(se2.se2_to_pose(jnp.asarray(T)))
     np.testing.assert_allclose(back[:2], [x, y], atol=1e-15)
     assert abs(np.angle(np.exp(1j * (back[2] - th)))) < 1e-12
-    np.testing.assert_allclose(np.asarray(u.se2_exp(u.se2_log(jnp.asarray(T)))), T,
+    np.testing.assert_allclose(np.asarray(se2.se2_exp(se2.se2_log(jnp.asarray(T)))), T,
                                rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.asarray(u.se2_inverse(jnp.asarray(T))), np.linalg.inv(T),
+    np.testing.assert_allclose(np.asarray(se2.se2_inverse(jnp.asarray(T))), np.linalg.inv(T),
                                rtol=0, atol=1e-12)
 
 
@@ -398,7 +399,7 @@ def test_se2_exp_inverts_log_and_pose_helpers(pose):
 @given(pose=se2_pose(), xi=se2_tangent())
 def test_se2_adjoint_identity(pose, xi):
     _, T = pose
-    ad = np.asarray(u.se2_adjoint(jnp.asarray(T)))
+    ad = np.asarray(se2.se2_adjoint(jnp.asarray(T)))
     np.testing.assert_allclose(ad, np_se2_adjoint(T), atol=1e-15)  # Eq. A15
     lhs = scipy.linalg.expm(np_se2_hat(ad @ xi))  # exp(Ad_T ξ)
     rhs = T @ scipy.linalg.expm(np_se2_hat(xi)) @ np.linalg.inv(T)  # T exp(ξ) T⁻¹ (A8)
@@ -413,25 +414,25 @@ def shape_of(fn, *args):
 def test_se2_batched_shapes():
     xi = jax.ShapeDtypeStruct((4, 5, 3), jnp.float32)
     T = jax.ShapeDtypeStruct((4, 5, 3, 3), jnp.float32)
-    assert shape_of(u.se2_hat, xi) == (4, 5, 3, 3)
-    assert shape_of(u.se2_exp, xi) == (4, 5, 3, 3)
-    assert shape_of(u.se2_log, T) == (4, 5, 3)
-    assert shape_of(u.se2_adjoint, T) == (4, 5, 3, 3)
-    assert shape_of(u.se2_inverse, T) == (4, 5, 3, 3)
-    assert shape_of(u.se2_to_pose, T) == (4, 5, 3)
-    assert shape_of(lambda t: u.se2_from_pose(t[0, :, 0], 0.0, t[:, :1, 1]), xi) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_hat, xi) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_exp, xi) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_log, T) == (4, 5, 3)
+    assert shape_of(se2.se2_adjoint, T) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_inverse, T) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_to_pose, T) == (4, 5, 3)
+    assert shape_of(lambda t: se2.se2_from_pose(t[0, :, 0], 0.0, t[:, :1, 1]), xi) == (4, 5, 3, 3)
     cov = jax.ShapeDtypeStruct((4, 5, 3, 3), jnp.float32)
-    assert shape_of(u.relative_covariance, cov, T) == (4, 5, 3, 3)
-    assert shape_of(u.se2_pose_covariance_to_left, cov, xi) == (4, 5, 3, 3)
+    assert shape_of(se2.relative_covariance, cov, T) == (4, 5, 3, 3)
+    assert shape_of(se2.se2_pose_covariance_to_left, cov, xi) == (4, 5, 3, 3)
 
 
 def test_se2_exp_log_differentiable_at_zero_angle():
     # d exp(ξ^)/dξ at 0 is the generator of each coordinate.
-    jac_exp = jax.jit(jax.jacfwd(u.se2_exp))
+    jac_exp = jax.jit(jax.jacfwd(se2.se2_exp))
     jac = np.asarray(jac_exp(jnp.zeros(3)))
     generators = np.stack([np_se2_hat(e) for e in np.eye(3)], -1)
     np.testing.assert_allclose(jac, generators, atol=1e-15)
-    jac_log = np.asarray(jax.jit(jax.jacrev(lambda x: u.se2_log(u.se2_exp(x))))(jnp.zeros(3)))
+    jac_log = np.asarray(jax.jit(jax.jacrev(lambda x: se2.se2_log(se2.se2_exp(x))))(jnp.zeros(3)))
     np.testing.assert_allclose(jac_log, np.eye(3), atol=1e-12)
     near = np.asarray(jac_exp(jnp.array([0.3, -0.2, 1e-9])))
     at = np.asarray(jac_exp(jnp.array([0.3, -0.2, 0.0])))
@@ -447,28 +448,28 @@ def test_se2_exp_log_differentiable_at_zero_angle():
 @given(a=hnp.arrays(np.float64, 3, elements=st.floats(-3, 3)),
        b=hnp.arrays(np.float64, 3, elements=st.floats(-3, 3)))
 def test_so3_hat_is_cross_product(a, b):
-    hat = np.asarray(u.so3_hat(jnp.asarray(a)))
+    hat = np.asarray(se2.so3_hat(jnp.asarray(a)))
     np.testing.assert_allclose(hat @ b, np.cross(a, b), atol=1e-12)
-    np.testing.assert_array_equal(np.asarray(u.so3_vee(hat)), a)
+    np.testing.assert_array_equal(np.asarray(se2.so3_vee(hat)), a)
 
 
 @SETTINGS
 @given(xi=se3_tangent())
 def test_se3_hat_vee_match_eq_a6(xi):
-    hat = np.asarray(u.se3_hat(jnp.asarray(xi)))
+    hat = np.asarray(se2.se3_hat(jnp.asarray(xi)))
     np.testing.assert_array_equal(hat, np_se3_hat(xi))
-    np.testing.assert_array_equal(np.asarray(u.se3_vee(hat)), xi)
+    np.testing.assert_array_equal(np.asarray(se2.se3_vee(hat)), xi)
 
 
 @SETTINGS
 @given(xi=se3_tangent())
 def test_se3_exp_matches_expm(xi):
     want = scipy.linalg.expm(np_se3_hat(xi))
-    got = np.asarray(u.se3_exp(jnp.asarray(xi)))
+    got = np.asarray(se2.se3_exp(jnp.asarray(xi)))
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(np.asarray(u.so3_exp(jnp.asarray(xi[3:]))), want[:3, :3],
+    np.testing.assert_allclose(np.asarray(se2.so3_exp(jnp.asarray(xi[3:]))), want[:3, :3],
                                rtol=0, atol=1e-12)
-    got32 = np.asarray(u.se3_exp(jnp.asarray(xi, jnp.float32)))
+    got32 = np.asarray(se2.se3_exp(jnp.asarray(xi, jnp.float32)))
     assert got32.dtype == np.float32
     np.testing.assert_allclose(got32, want, rtol=0, atol=1e-5)
 
@@ -476,22 +477,22 @@ def test_se3_exp_matches_expm(xi):
 @SETTINGS
 @given(T=se3_transform(), xi=se3_tangent())
 def test_se3_adjoint_identity(T, xi):
-    ad = np.asarray(u.se3_adjoint(jnp.asarray(T)))
+    ad = np.asarray(se2.se3_adjoint(jnp.asarray(T)))
     np.testing.assert_allclose(ad, np_se3_adjoint(T), atol=1e-14)  # Eq. A16
     lhs = scipy.linalg.expm(np_se3_hat(ad @ xi))  # exp(Ad_T ξ)
     rhs = T @ scipy.linalg.expm(np_se3_hat(xi)) @ np.linalg.inv(T)  # T exp(ξ) T⁻¹ (A8)
     np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-8)
     np.testing.assert_allclose(np.linalg.det(ad), 1.0, atol=1e-10)
-    np.testing.assert_allclose(np.asarray(u.se3_inverse(jnp.asarray(T))), np.linalg.inv(T),
+    np.testing.assert_allclose(np.asarray(se2.se3_inverse(jnp.asarray(T))), np.linalg.inv(T),
                                rtol=0, atol=1e-12)
 
 
 def test_se3_exp_differentiable_at_zero_angle():
-    jac_exp = jax.jit(jax.jacfwd(u.se3_exp))
+    jac_exp = jax.jit(jax.jacfwd(se2.se3_exp))
     jac = np.asarray(jac_exp(jnp.zeros(6)))
     generators = np.stack([np_se3_hat(e) for e in np.eye(6)], -1)
     np.testing.assert_allclose(jac, generators, atol=1e-15)
-    g = jax.jit(jax.grad(lambda x: jnp.sum(u.se3_exp(x) ** 2)))(jnp.zeros(6))
+    g = jax.jit(jax.grad(lambda x: jnp.sum(se2.se3_exp(x) ** 2)))(jnp.zeros(6))
     assert np.all(np.isfinite(np.asarray(g)))
     rho = np.array([0.5, -1.0, 2.0])
     near = np.asarray(jac_exp(jnp.asarray(np.r_[rho, 1e-9, -2e-9, 1e-9])))
@@ -502,16 +503,16 @@ def test_se3_exp_differentiable_at_zero_angle():
 def test_se3_batched_shapes():
     xi = jax.ShapeDtypeStruct((2, 7, 6), jnp.float32)
     T = jax.ShapeDtypeStruct((2, 7, 4, 4), jnp.float32)
-    assert shape_of(u.se3_hat, xi) == (2, 7, 4, 4)
-    assert shape_of(u.se3_exp, xi) == (2, 7, 4, 4)
-    assert shape_of(u.se3_adjoint, T) == (2, 7, 6, 6)
-    assert shape_of(u.se3_inverse, T) == (2, 7, 4, 4)
+    assert shape_of(se2.se3_hat, xi) == (2, 7, 4, 4)
+    assert shape_of(se2.se3_exp, xi) == (2, 7, 4, 4)
+    assert shape_of(se2.se3_adjoint, T) == (2, 7, 6, 6)
+    assert shape_of(se2.se3_inverse, T) == (2, 7, 4, 4)
     cov = jax.ShapeDtypeStruct((7, 6, 6), jnp.float32)
-    assert shape_of(u.relative_covariance, cov, T) == (2, 7, 6, 6)
+    assert shape_of(se2.relative_covariance, cov, T) == (2, 7, 6, 6)
 
 
 # ------------------------------------------------------------------------------------
-# Referencing a covariance to another pose (SPEC §2)
+# Referencing a covariance to another pose (Appendix A)
 # ------------------------------------------------------------------------------------
 
 
@@ -519,7 +520,7 @@ def test_se3_batched_shapes():
 @given(cov=spd(sizes=st.just(3), batch_shapes=st.just(())), pose=se2_pose())
 def test_se2_referencing_keeps_d_opt(cov, pose):
     _, P = pose
-    rel = np.asarray(u.relative_covariance(jnp.asarray(cov), jnp.asarray(P)))
+    rel = np.asarray(se2.relative_covariance(jnp.asarray(cov), jnp.asarray(P)))
     ad_inv = np.linalg.inv(np_se2_adjoint(P))  # Ad_{P⁻¹} = Ad_P⁻¹
     np.testing.assert_allclose(rel, ad_inv @ cov @ ad_inv.T, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(float(u.d_optimality(rel)), float(u.d_optimality(cov)),
@@ -531,7 +532,7 @@ def test_se2_referencing_keeps_d_opt(cov, pose):
 @SETTINGS
 @given(cov=spd(sizes=st.just(6), batch_shapes=st.just(())), P=se3_transform())
 def test_se3_referencing_keeps_d_opt(cov, P):
-    rel = np.asarray(u.relative_covariance(jnp.asarray(cov), jnp.asarray(P)))
+    rel = np.asarray(se2.relative_covariance(jnp.asarray(cov), jnp.asarray(P)))
     ad_inv = np.linalg.inv(np_se3_adjoint(P))
     np.testing.assert_allclose(rel, ad_inv @ cov @ ad_inv.T, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(float(u.d_optimality(rel)), float(u.d_optimality(cov)),
@@ -548,16 +549,16 @@ def test_relative_covariance_follows_the_perturbation(pose, ref, xi):
     T = scipy.linalg.expm(np_se2_hat(d)) @ Tbar
     rel = np.linalg.inv(P) @ T
     rel_bar = np.linalg.inv(P) @ Tbar
-    d_rel = np.asarray(u.se2_log(jnp.asarray(rel @ np.linalg.inv(rel_bar))))
-    outer = np.asarray(u.relative_covariance(jnp.asarray(np.outer(d, d)), jnp.asarray(P)))
+    d_rel = np.asarray(se2.se2_log(jnp.asarray(rel @ np.linalg.inv(rel_bar))))
+    outer = np.asarray(se2.relative_covariance(jnp.asarray(np.outer(d, d)), jnp.asarray(P)))
     np.testing.assert_allclose(outer, np.outer(d_rel, d_rel), atol=1e-9)
 
 
 def test_relative_covariance_rejects_bad_shapes():
     with pytest.raises(ValueError, match="SE\\(2\\)"):
-        u.relative_covariance(jnp.eye(3), jnp.eye(4))
+        se2.relative_covariance(jnp.eye(3), jnp.eye(4))
     with pytest.raises(ValueError, match="got cov"):
-        u.relative_covariance(jnp.eye(6), jnp.eye(3))
+        se2.relative_covariance(jnp.eye(6), jnp.eye(3))
 
 
 @settings(max_examples=30, deadline=None)
@@ -567,10 +568,10 @@ def test_pose_covariance_to_left(mean, cov):
     # First order: a pose-coordinate residual δ maps to d = log(T Tbar⁻¹) ≈ M δ.
     M = np.array([[1.0, 0.0, y], [0.0, 1.0, -x], [0.0, 0.0, 1.0]])
     for delta in 1e-6 * np.eye(3):
-        T = np.asarray(u.se2_from_pose(x + delta[0], y + delta[1], th + delta[2]))
-        d = np.asarray(u.se2_log(jnp.asarray(T @ np.linalg.inv(Tbar))))
+        T = np.asarray(se2.se2_from_pose(x + delta[0], y + delta[1], th + delta[2]))
+        d = np.asarray(se2.se2_log(jnp.asarray(T @ np.linalg.inv(Tbar))))
         np.testing.assert_allclose(d, M @ delta, rtol=0, atol=1e-10)
-    left = np.asarray(u.se2_pose_covariance_to_left(jnp.asarray(cov),
+    left = np.asarray(se2.se2_pose_covariance_to_left(jnp.asarray(cov),
                                                     jnp.asarray([x, y, th])))
     np.testing.assert_allclose(left, M @ cov @ M.T, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(float(u.d_optimality(left)), float(u.d_optimality(cov)),

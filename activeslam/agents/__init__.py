@@ -1,32 +1,54 @@
 """Learners (paper Sec. 2-3): tabular Q-learning, DQN, DDQN and D3QN with prioritized replay,
-a reactive heuristic, and the fused, vmapped trainer behind ``python -m experiments.train``.
+and the fused, vmapped trainer. They know no world and no task: the trainer receives its env.
 
 Modules: ``networks`` (Q-networks), ``replay`` (uniform / prioritized replay, sum tree),
 ``losses`` (Eq. 9-10 targets and losses), ``schedules`` (ε, β), ``dqn`` (the deep agents),
-``pretrain`` (heuristic initialisation), ``qlearning`` (Alg. 1),
-``trainer`` (fused training), ``experiment`` (workdir, logs, checkpoints, resume),
-``tensorboard`` (event files), ``benchmark`` (throughput), ``envs`` (CartPole-v1).
+``pretrain`` (initialisation on a policy's demonstrations), ``qlearning`` (Alg. 1),
+``trainer`` (fused training), ``rollout`` (greedy episodes), ``envs`` (CartPole-v1).
 """
 
-import importlib
+from activeslam.agents.dqn import AGENTS, DQN, DQNConfig, DQNHyper, DQNState, dqn_config
+from activeslam.agents.networks import DuelingQNetwork, MLPQNetwork, dueling_q_network, q_network
+from activeslam.agents.pretrain import PretrainConfig
+from activeslam.agents.qlearning import QLearning, QLearningConfig
+from activeslam.agents.replay import (
+    ReplayConfig,
+    ReplayState,
+    replay_add,
+    replay_init,
+    replay_sample,
+    replay_update_priorities,
+)
+from activeslam.agents.rollout import greedy_rollout
+from activeslam.agents.trainer import RunState, StepLog, TrainConfig, Trainer, episodes_from_logs
+from activeslam.agents.types import Agent, Transition
 
-# Lazy exports: ``import activeslam.agents.heuristic`` (used by the world and the SLAM) stays
-# free of the learners' imports, and no import cycle can form through this package.
-_EXPORTS = {
-    "dqn": ["AGENTS", "DQN", "DQNConfig", "DQNHyper", "DQNState", "dqn_config"],
-    "heuristic": ["reactive_action"],
-    "networks": ["DuelingQNetwork", "MLPQNetwork", "dueling_q_network", "q_network"],
-    "pretrain": ["PretrainConfig"],
-    "qlearning": ["QLearning", "QLearningConfig"],
-    "replay": ["ReplayConfig", "ReplayState", "replay_add", "replay_init", "replay_sample", "replay_update_priorities"],
-    "trainer": ["RunState", "StepLog", "TrainConfig", "Trainer", "episodes_from_logs"],
-    "types": ["Agent", "Transition"],
-}
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name):
-    if name in _WHERE:
-        return getattr(importlib.import_module(f"activeslam.agents.{_WHERE[name]}"), name)
-    raise AttributeError(f"module 'activeslam.agents' has no attribute {name!r}")
+__all__ = [
+    "AGENTS",
+    "DQN",
+    "Agent",
+    "DQNConfig",
+    "DQNHyper",
+    "DQNState",
+    "DuelingQNetwork",
+    "MLPQNetwork",
+    "PretrainConfig",
+    "QLearning",
+    "QLearningConfig",
+    "ReplayConfig",
+    "ReplayState",
+    "RunState",
+    "StepLog",
+    "TrainConfig",
+    "Trainer",
+    "Transition",
+    "dqn_config",
+    "dueling_q_network",
+    "episodes_from_logs",
+    "greedy_rollout",
+    "q_network",
+    "replay_add",
+    "replay_init",
+    "replay_sample",
+    "replay_update_priorities",
+]

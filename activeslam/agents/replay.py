@@ -4,7 +4,7 @@ A buffer is a :class:`ReplayState` pytree (ring storage of any item pytree plus,
 sum tree over the priorities) and pure functions of it; its static shape lives in
 :class:`ReplayConfig`. Everything vmaps over a leading batch of buffers (one per seed).
 
-Prioritized replay (SPEC §5): a transition's priority is ``p = (|δ| + ε)^α`` with
+Prioritized replay (Schaul et al. 2016): a transition's priority is ``p = (|δ| + ε)^α`` with
 ``α = 0.6`` and ``ε = 1e-6``; new items enter at the largest priority seen so far (1 at
 first); sampling is proportional, ``P(i) = p_i / Σ_j p_j``, stratified over ``B`` equal
 segments of the total mass (Schaul et al. 2016, App. B.2.1); the importance weights are
@@ -32,7 +32,7 @@ from flax import struct
 
 @dataclasses.dataclass(frozen=True)
 class ReplayConfig:
-    """Static shape and priority constants of a buffer (paper Table 2, SPEC §5).
+    """Static shape and priority constants of a buffer (paper Table 2).
 
     Attributes:
       capacity: items kept; the oldest is overwritten first (paper: 20 000).

@@ -34,15 +34,10 @@ import numpy as np
 from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from activeslam.agents.rollout import greedy_rollout, split_keys
 from activeslam.agents.schedules import linear_epsilon
 from activeslam.agents.types import Transition
-
-
-def auto_reset(env: Any) -> Any:
-    """The world's auto-reset wrapper (generic; for the lidar world it resets the SLAM cheaply)."""
-    from activeslam.world.env import AutoResetWrapper
-
-    return AutoResetWrapper(env)
+from activeslam.autoreset import auto_reset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,8 +52,6 @@ class TrainConfig:
         ``exploration_episodes`` completed episodes (paper: 1 → 0.02 over 50).
       eval_episodes: greedy episodes per run in :meth:`Trainer.evaluate`.
       eval_steps: steps of a greedy episode (the env's own limit truncates it first).
-      log_info: keys of the env's ``info`` recorded at every step (``StepLog.info``), e.g.
-        ``("d_opt", "entropy")`` from the SLAM env, for per-step analyses of training.
     """
 
     episodes: int = 500
@@ -69,7 +62,6 @@ class TrainConfig:
     exploration_episodes: float = 50
     eval_episodes: int = 10
     eval_steps: int = 500
-    log_info: tuple[str, ...] = ()
 
     def __post_init__(self):
         for name in ("episodes", "num_envs", "chunk_steps", "eval_steps"):
@@ -91,7 +83,7 @@ class RunState:
       episodes: i32[] episodes completed.
       env_steps: i32[] environment steps taken (all envs).
       ep_return: f32[E] return so far of each env's current episode: the extrinsic reward
-        (``info["extrinsic_reward"]`` where the env reports it, e.g. R_F under R_aug; else the
+        (``info.extrinsic_reward`` where the env reports it, e.g. R_F under R_aug; else the
         env's reward).
       ep_learn_return: f32[E] the same for the reward the learner optimises (the env's, or a
         reward hook's).
@@ -114,7 +106,7 @@ class StepLog:
     """What one step of a chunk reports (stacked to [T, ...] by the scan).
 
     ``done`` marks an episode ending at this step (on an active run); the ``ep_*`` fields are
-    then that episode's totals. ``success`` is ``info["success"]`` where the env gives it.
+    then that episode's totals. ``success`` is ``info.success`` where the env gives it.
     """
 
     done: jnp.ndarray  # bool[E]
@@ -128,10 +120,13 @@ class StepLog:
     loss: jnp.ndarray  # f32[]
     q: jnp.ndarray  # f32[]
     updated: jnp.ndarray  # bool[]
-    info: dict = struct.field(default_factory=dict)  # TrainConfig.log_info keys -> f32[E]
+    info: dict = struct.field(default_factory=dict)  # Trainer.record_info's keys -> f32[E]
 
 
-RewardFn = Callable[[jnp.ndarray, dict], jnp.ndarray]
+def _info_value(info: Any, name: str, default: Any) -> Any:
+    """``info.name`` where the env's step info has that field, else ``default``."""
+    value = getattr(info, name, None)
+    return default if value is None else value
 
 
 class Trainer:
@@ -140,15 +135,17 @@ class Trainer:
     Args:
       env: ``reset(key, params) -> (obs, state)`` and ``step(key, state, action, params) ->
         (obs, state, reward, terminated, truncated, info)``, with ``num_actions``; not
-        auto-resetting (the trainer wraps it).
+        auto-resetting (the trainer wraps it: :func:`activeslam.autoreset.auto_reset`). Where
+        its step info has ``extrinsic_reward`` and ``success`` fields, the logged return and
+        success read them.
       env_params: its params (shared by all runs).
       agent: an :class:`~activeslam.agents.types.Agent`.
       config: :class:`TrainConfig`.
       eval_env, eval_params: what :meth:`evaluate` runs greedily (default: ``env``); e.g. the
         same world with ground-truth coverage on, which training does not need.
-      reward_fn: ``(reward f32[E], info) -> f32[E]``, the reward the learner optimises
-        (default: the env's). Returns are logged for both (the logged extrinsic return reads
-        ``info["extrinsic_reward"]`` where the env reports it).
+      record_info: ``info -> {name: f32[E]}``, values of the env's step info recorded at every
+        step (``StepLog.info``), e.g. D-opt and entropy from the SLAM env, for per-step
+        analyses of training.
       init_policy: ``obs -> i32[] action``: pre-train the agent on it (``agent.pretrain``).
       devices: devices to shard over (default: all).
     """
@@ -162,7 +159,7 @@ class Trainer:
         *,
         eval_env: Any = None,
         eval_params: Any = None,
-        reward_fn: RewardFn | None = None,
+        record_info: Callable[[Any], dict] | None = None,
         init_policy: Callable[[jnp.ndarray], jnp.ndarray] | None = None,
         devices: list | None = None,
     ):
@@ -173,7 +170,7 @@ class Trainer:
         self.config = config
         self.eval_env = eval_env if eval_env is not None else env
         self.eval_params = eval_params if eval_params is not None else env_params
-        self.reward_fn = reward_fn
+        self.record_info = record_info
         self.init_policy = init_policy
         self.devices = list(devices) if devices is not None else jax.devices()
         self.mesh = Mesh(np.asarray(self.devices), ("d",))
@@ -277,14 +274,13 @@ class Trainer:
         obs, env_state, reward, terminated, truncated, info = jax.vmap(self.train_env.step, in_axes=(0, 0, 0, None))(
             jax.random.split(k_env, e), run.env_state, action, self.env_params
         )
-        reward = reward.astype(jnp.float32)
-        learn_reward = self.reward_fn(reward, info).astype(jnp.float32) if self.reward_fn is not None else reward
-        reward = info["extrinsic_reward"].astype(jnp.float32) if "extrinsic_reward" in info else reward
+        learn_reward = reward.astype(jnp.float32)
+        reward = _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32)
         transition = Transition(
             obs=run.obs,
             action=action,
             reward=learn_reward,
-            next_obs=info["final_obs"].astype(jnp.float32),
+            next_obs=info.final_obs.astype(jnp.float32),
             terminated=terminated,
         )
         progress = run.episodes.astype(jnp.float32) / cfg.episodes
@@ -294,7 +290,7 @@ class Trainer:
         ep_return = run.ep_return + reward
         ep_learn_return = run.ep_learn_return + learn_reward
         ep_length = run.ep_length + 1
-        success = info["success"] if "success" in info else jnp.zeros(e, bool)
+        success = _info_value(info.step, "success", jnp.zeros(e, bool))
         log = StepLog(
             done=done & active,
             ep_return=ep_return,
@@ -307,7 +303,8 @@ class Trainer:
             loss=metrics["loss"],
             q=metrics["q"],
             updated=metrics["updated"],
-            info={k: info[k].astype(jnp.float32) for k in cfg.log_info},
+            info={} if self.record_info is None else
+            {k: v.astype(jnp.float32) for k, v in self.record_info(info.step).items()},
         )
         keep = lambda new, old: jax.tree.map(  # noqa: E731
             lambda n, o: jnp.where(active.reshape((1,) * n.ndim) if n.ndim else active, n, o), new, old
@@ -342,43 +339,35 @@ class Trainer:
         return bool(np.all(np.asarray(runs.episodes) >= self.config.episodes))
 
     # ------------------------------------------------------------------ evaluation
-    def _eval_episode(self, agent_state: Any, key: jax.Array) -> dict:
-        env, params = self.eval_env, self.eval_params
-        k_reset, k_steps = jax.random.split(key)
-        obs, state = env.reset(k_reset, params)
-
-        def step(carry, k):
-            obs, state, alive, ret, length, success, collided = carry
-            action = self.agent.greedy_action(agent_state, obs[None].astype(jnp.float32))[0]
-            obs, state, reward, terminated, truncated, info = env.step(k, state, action, params)
-            reward = info["extrinsic_reward"] if "extrinsic_reward" in info else reward
-            ret = ret + jnp.where(alive, reward, 0.0)
-            length = length + alive.astype(jnp.int32)
-            success = jnp.where(alive, info["success"] if "success" in info else False, success)
-            collided = collided | (alive & terminated)
-            alive = alive & ~terminated & ~truncated
-            return (obs, state, alive, ret, length, success, collided), None
-
-        init = (obs, state, jnp.array(True), jnp.zeros(()), jnp.zeros((), jnp.int32), jnp.array(False), jnp.array(False))
-        (_, _, _, ret, length, success, collided), _ = jax.lax.scan(
-            step, init, jax.random.split(k_steps, self.config.eval_steps)
-        )
-        return {"return": ret, "length": length, "success": success, "collision": collided}
-
     def evaluate(self, runs: RunState, key: jax.Array, episodes: int | None = None) -> dict:
         """Greedy episodes of every run on ``eval_env``: a dict of numpy arrays [R, episodes]
-        (``return``, ``length``, ``success``, ``collision``). Each run uses ``fold_in(key, r)``."""
+        (``return``, ``length``, ``success``, ``collision``). Each run uses ``fold_in(key, r)``;
+        its episodes the keys ``split(·, episodes)``."""
         n = episodes or self.config.eval_episodes
         if n not in self._eval_fns:
 
-            def per_run(agent_state, k):
-                return jax.vmap(lambda kk: self._eval_episode(agent_state, kk))(jax.random.split(k, n))
+            def record(action, reward, terminated, truncated, info):
+                return {"reward": _info_value(info, "extrinsic_reward", reward).astype(jnp.float32),
+                        "success": _info_value(info, "success", jnp.array(False)), "terminated": terminated}
 
-            self._eval_fns[n] = jax.jit(jax.vmap(per_run))
+            def episodes_of(agent_states, run_keys):
+                keys = jax.vmap(lambda k: jax.random.split(k, n))(run_keys)
+                return greedy_rollout(self.eval_env, self.agent.greedy_action, agent_states, keys, self.eval_params,
+                                      self.config.eval_steps, record, step_keys=split_keys)
+
+            self._eval_fns[n] = jax.jit(episodes_of)
         n_runs = runs.episodes.shape[0]
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_runs))
-        out = self._eval_fns[n](runs.agent, keys)
-        return {k: np.asarray(v) for k, v in out.items()}
+        alive, rec = jax.device_get(self._eval_fns[n](runs.agent, keys))
+        # A sequential float32 sum, step by step, as an episode accumulates its return.
+        ret = np.cumsum(np.where(alive, rec["reward"], np.float32(0)), axis=-1, dtype=np.float32)[..., -1]
+        last = np.maximum(alive.sum(-1) - 1, 0)[..., None]
+        return {
+            "return": ret,
+            "length": alive.sum(-1).astype(np.int32),
+            "success": np.take_along_axis(rec["success"], last, -1)[..., 0] & alive.any(-1),
+            "collision": (alive & rec["terminated"]).any(-1),
+        }
 
 
 def episodes_from_logs(logs: StepLog, env_steps_before: np.ndarray, num_envs: int, step_before: int = 0) -> list[dict]:

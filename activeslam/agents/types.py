@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -38,7 +38,16 @@ class Agent(Protocol):
 
     name: str
 
-    def init(self, key: jax.Array, obs_example: jnp.ndarray) -> Any: ...
+    def hyper(self) -> Any:
+        """The default per-run hyper-parameters (a pytree: runs vmapped side by side may differ)."""
+
+    def init(self, key: jax.Array, obs_example: jnp.ndarray, hyper: Any = None) -> Any:
+        """A fresh learner state for observations shaped like ``obs_example`` f32[E, ...]."""
+
+    def pretrain(self, state: Any, key: jax.Array, env: Any, env_params: Any,
+                 policy: Callable[[jnp.ndarray], jnp.ndarray]) -> tuple[Any, dict]:
+        """``state`` fitted to ``policy`` (obs -> i32[] action) on rollouts of ``env``, and the
+        fit's metrics (the paper's non-random initialisation)."""
 
     def act(self, state: Any, obs: jnp.ndarray, key: jax.Array, epsilon: jnp.ndarray) -> jnp.ndarray:
         """ε-greedy actions i32[E] for observations [E, ...]."""

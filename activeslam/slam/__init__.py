@@ -1,19 +1,18 @@
-"""SLAM: a gmapping-style Rao-Blackwellised particle filter in JAX (SPEC §2).
+"""SLAM: a gmapping-style Rao-Blackwellised particle filter in JAX.
 
-``types`` (config, params, state), ``motion`` (gmapping's motion model), ``grid``
-(per-particle hit/visit grids and the matcher's lookup table), ``scan_matcher`` (score,
-likelihood, hill climbing), ``filter`` (the filter step, resampling, posterior),
-``metrics`` (SE(2)-aligned ATE), ``carmen`` (CARMEN logs), ``io`` (TUM trajectories,
-ROS maps, figures), ``synthetic`` (CARMEN logs from the simulator), ``benchmark``.
+It knows no environment, task, policy or learner. ``types`` (config, params, state),
+``motion`` (gmapping's motion model), ``grid`` (per-particle hit/visit grids and the
+matcher's lookup table), ``scan_matcher`` (score, likelihood, hill climbing), ``filter``
+(the filter step, resampling, posterior), ``host`` (the filter's grid, shapes and constants
+for a world map, a lidar or a log), ``offline`` (the filter over a recorded log),
+``metrics`` (SE(2)-aligned ATE), ``carmen`` (CARMEN logs), ``io`` (TUM trajectories, ROS maps).
 """
 
 from activeslam.slam.filter import (
     centred_origin,
-    criteria,
     effective_sample_size,
     filter_step,
     filter_step_jit,
-    grid_for_map,
     init_filter,
     normalised_weights,
     pose_mean_and_covariance,
@@ -23,6 +22,7 @@ from activeslam.slam.filter import (
     slot_sources,
     systematic_resample,
 )
+from activeslam.slam.host import grid_for_map, grid_for_trajectory, params_for_lidar, params_for_log
 from activeslam.slam.types import NO_MATCH, FilterState, SLAMConfig, SLAMParams
 
 __all__ = [
@@ -31,13 +31,15 @@ __all__ = [
     "SLAMConfig",
     "SLAMParams",
     "centred_origin",
-    "criteria",
     "effective_sample_size",
     "filter_step",
     "filter_step_jit",
     "grid_for_map",
+    "grid_for_trajectory",
     "init_filter",
     "normalised_weights",
+    "params_for_lidar",
+    "params_for_log",
     "pose_mean_and_covariance",
     "register_scan",
     "reset_filter",

@@ -9,7 +9,7 @@ One call of :func:`filter_step` processes one odometry increment and one scan:
 3. **weights**: the log-likelihood of the scan at the refined pose is added to the
    particle's log-weight; the normalised weights are
    ``w̄ ∝ exp((log w - max log w) / (ogain * n))`` and ``N_eff = 1 / Σ w̄²``;
-4. **resampling** (systematic) when ``N_eff < resample_threshold * n`` (SPEC: n/4); the
+4. **resampling** (systematic) when ``N_eff < resample_threshold * n`` (the paper: n/4); the
    log-weights restart at zero. Surviving particles keep their slot and their map; only
    the slots of discarded particles receive a copy of a survivor's map;
 5. **posterior**: the weighted mean pose μ and covariance Σ of the particles (Eq. 13-14),
@@ -41,11 +41,10 @@ import jax
 import jax.numpy as jnp
 
 from activeslam import uncertainty
+from activeslam.se2 import wrap_angle
 from activeslam.slam import grid, scan_matcher
 from activeslam.slam.motion import draw_from_motion
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
-from activeslam.world.robot import wrap_angle
-
 
 # ----------------------------------------------------------------------------- weights
 
@@ -125,17 +124,6 @@ def pose_mean_and_covariance(particles: jnp.ndarray, weights: jnp.ndarray) -> tu
     r = r.at[:, 2].set(wrap_angle(r[:, 2]))
     sigma = jnp.einsum("p,pi,pj->ij", weights, r, r)
     return mu, 0.5 * (sigma + sigma.T)
-
-
-def criteria(sigma: jnp.ndarray) -> dict[str, jnp.ndarray]:
-    """Every optimality criterion of SPEC §3 of a covariance f32[..., 3, 3] (Eq. 1-5).
-
-    Returns:
-      {"t_opt", "a_opt", "d_opt", "e_opt", "entropy"}: f32[...] each
-      (``activeslam.uncertainty.CRITERIA``; the shared eigendecomposition is CSE'd by XLA).
-    """
-    names = {"t": "t_opt", "a": "a_opt", "d": "d_opt", "e": "e_opt", "entropy": "entropy"}
-    return {names[k]: f(sigma) for k, f in uncertainty.CRITERIA.items()}
 
 
 # ----------------------------------------------------------------------------- map copies
@@ -233,7 +221,7 @@ def _clear_where_vmap(axis_size, in_batched, maps, flags):
 
 
 def init_filter(config: SLAMConfig, pose: jnp.ndarray, origin: jnp.ndarray) -> FilterState:
-    """A filter at a known pose with empty maps and equal weights (SPEC §2).
+    """A filter at a known pose with empty maps and equal weights (the paper's: known start pose).
 
     Args:
       config: shapes.
@@ -251,27 +239,6 @@ def init_filter(config: SLAMConfig, pose: jnp.ndarray, origin: jnp.ndarray) -> F
         step=jnp.zeros((), jnp.int32),
         n_resamples=jnp.zeros((), jnp.int32),
     )
-
-
-def grid_for_map(map_shape: tuple[int, int], map_origin, map_resolution: float, margin: float = 0.5, resolution: float = 0.05):
-    """(map_shape, origin) of a SLAM grid covering a world map plus ``margin`` metres a side.
-
-    For the environment: ``grid_for_map(params.map.occupancy.shape, params.map.origin,
-    params.map.resolution)`` gives the ``SLAMConfig.map_shape`` and the ``origin`` of
-    ``init_filter`` (the filter knows the world's extent, not its walls).
-
-    Args:
-      map_shape: (H, W) cells of the world map; map_origin: its lower-left corner (m);
-      map_resolution: its cell size (m); margin: extra metres on every side;
-      resolution: the SLAM grid's cell size (m).
-    Returns:
-      ((H', W') multiples of 8, origin f32[2]).
-    """
-    h, w = map_shape
-    extent = (w * float(map_resolution) + 2 * margin, h * float(map_resolution) + 2 * margin)
-    cells = [int(-(-e // (8 * resolution)) * 8) for e in extent]
-    origin = jnp.asarray(map_origin, jnp.float32) - margin
-    return (cells[1], cells[0]), origin
 
 
 def centred_origin(config: SLAMConfig, pose: jnp.ndarray) -> jnp.ndarray:
@@ -443,7 +410,7 @@ def filter_step(
         "likelihood": loglik[src],
         "matched": matched[src],
         "evaluations": evaluations[src],
-        **criteria(sigma),
+        **uncertainty.all_criteria(sigma),
     }
     return new_state, info
 

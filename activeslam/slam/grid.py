@@ -39,6 +39,7 @@ import numpy as np
 
 from activeslam.slam.types import NO_MATCH, SLAMConfig, SLAMParams
 
+
 def empty_counts(config: SLAMConfig) -> jnp.ndarray:
     """f32[P, H, W, 4] zero counts: every cell unknown."""
     h, w = config.map_shape

@@ -20,9 +20,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from activeslam.se2 import compose, wrap_angle
 from activeslam.slam.types import SLAMParams
-from activeslam.world.robot import wrap_angle
-from activeslam.world.sensors import compose
 
 
 def motion_noise_std(delta: jnp.ndarray, params: SLAMParams) -> jnp.ndarray:

@@ -17,6 +17,7 @@ import numpy as np
 
 from activeslam.slam import metrics
 from activeslam.slam.filter import filter_step, reset_filter
+from activeslam.slam.host import grid_for_trajectory, params_for_log
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
 from activeslam.world.sensors import noisy_odometry
 
@@ -41,14 +42,6 @@ def corrupt_odometry(increments: np.ndarray, noise, seed: int = 0) -> np.ndarray
     keys = jax.random.split(jax.random.key(seed), len(increments))
     out = jax.vmap(noisy_odometry, in_axes=(0, 0, None))(keys, jnp.asarray(increments, jnp.float32), jnp.asarray(noise))
     return np.asarray(out, np.float64)
-
-
-def grid_for_trajectory(poses: np.ndarray, margin: float, resolution: float, multiple: int = 8):
-    """(map_shape (H, W), origin f32[2]) of a grid covering ``poses`` f[T, 3] plus ``margin`` metres."""
-    lo = np.asarray(poses)[:, :2].min(0) - margin
-    hi = np.asarray(poses)[:, :2].max(0) + margin
-    w, h = (np.ceil((hi - lo) / resolution / multiple).astype(int) * multiple).tolist()
-    return (int(h), int(w)), lo.astype(np.float32)
 
 
 @dataclasses.dataclass
@@ -171,23 +164,6 @@ def best_particle(state: FilterState) -> int:
     return int(np.argmax(np.asarray(state.log_weights)))
 
 
-def default_log_params(max_reading: float, usable_range: float = 30.0, resample_threshold: float = 0.5) -> SLAMParams:
-    """Params for a real log: gmapping's defaults for offline logs.
-
-    * no-return at the log's largest reading (81.83 m on Intel), readings beyond
-      ``usable_range`` (30 m) neither matched nor marked;
-    * no-return beams trace no free space (gmapping skips readings beyond its max range;
-      through a window or an open door a no-return says little);
-    * resampling at ``N_eff < n/2``: gmapping's own default. SPEC §2's ``n/4`` (the
-      paper's, used in the environment) resamples less often; on Intel with 5 particles
-      and the corrupted odometry it loses track on most seeds (median ATE ~3 m against
-      ~0.13 m at n/2, 4 seeds).
-    """
-    max_range = float(max_reading) - 1e-3
-    usable = min(usable_range, max_range)
-    return SLAMParams(max_range=max_range, usable_range=usable, free_range=0.0, resample_threshold=resample_threshold)
-
-
 def run_carmen_log(
     log_path,
     out_dir=None,
@@ -202,16 +178,17 @@ def run_carmen_log(
     fov: float | None = None,
     max_scans: int | None = None,
     margin: float = 10.0,
-) -> dict:
+    return_result: bool = False,
+):
     """Read a CARMEN log, (optionally) corrupt its odometry, run the filter, write the results.
 
     Args:
       log_path: a CARMEN log (plain or .gz).
       out_dir: where to write ``trajectory.tum`` (one line per scan, the scan's own
-        timestamp), ``map.yaml`` + ``map.pgm`` (the best particle's grid) and
-        ``map.png``; None writes nothing.
+        timestamp) and ``map.yaml`` + ``map.pgm`` (the best particle's grid); None writes
+        nothing (``experiments.slam_log`` adds ``map.png``: :mod:`activeslam.viz.maps`).
       config: shapes (``n_beams`` and ``map_shape`` are set from the log).
-      params: filter constants; default ``default_log_params`` (no-return at the log's
+      params: filter constants; default ``params_for_log`` (no-return at the log's
         largest reading, ``usable_range``, ``resample_threshold``).
       odom_noise: None (use the log's odometry) or the noise of ``corrupt_odometry``.
       noise_seed: seed of the odometry corruption; seed: the filter's seed.
@@ -219,7 +196,8 @@ def run_carmen_log(
       max_scans: use only the first scans.
     Returns:
       a summary: scans, beams, map shape, seconds, scans_per_s, resamples, and the ATE
-      (rmse, max, rot_rmse) of the filter and of dead reckoning against the logged poses.
+      (rmse, max, rot_rmse) of the filter and of dead reckoning against the logged poses;
+      with ``return_result`` also ``(summary, LogResult, logged poses)``.
     """
     from pathlib import Path
 
@@ -233,7 +211,7 @@ def run_carmen_log(
     increments = metrics.relative_increments(odometry)
     if odom_noise is not None:
         increments = corrupt_odometry(increments, odom_noise, noise_seed)
-    params = params or default_log_params(float(log.ranges.max()), usable_range, resample_threshold)
+    params = params or params_for_log(float(log.ranges.max()), usable_range, resample_threshold)
     result = run_filter_on_log(
         ranges, increments, odometry[0], log.beam_angles(fov), params, config, seed=seed, margin=margin
     )
@@ -262,17 +240,4 @@ def run_carmen_log(
         origin = np.asarray(result.state.origin)
         io.write_tum(out / "trajectory.tum", stamps, result.mu)
         io.save_slam_map(out / "map.yaml", counts, origin, resolution, float(params.occ_threshold))
-        io.plot_map_and_trajectory(
-            out / "map.png",
-            counts,
-            origin,
-            resolution,
-            result.mu,
-            reference=poses,
-            dead_reckoning=result.dead_reckoning,
-            resampled=result.resampled,
-            title=f"{Path(log_path).name}: ATE {summary['ate_filter']['rmse']:.3f} m "
-            f"(dead reckoning {summary['ate_dead_reckoning']['rmse']:.2f} m)",
-            occ_threshold=float(params.occ_threshold),
-        )
-    return summary
+    return (summary, result, poses) if return_result else summary

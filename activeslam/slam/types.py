@@ -6,7 +6,7 @@ constant as a pytree leaf, so that a sweep can vmap over it; ``FilterState`` is 
 filter (one environment): vmap over a leading axis of all three leaves for a batch.
 
 Defaults are gmapping's ROS defaults (openslam_gmapping, ``slam_gmapping``) except where
-SPEC §2 says otherwise (5 particles, resampling at N_eff < n/4, one scan per decision).
+the paper says otherwise (5 particles, resampling at N_eff < n/4, one scan per decision).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ class SLAMConfig:
     """Static configuration: everything that fixes array shapes or the program.
 
     Attributes:
-      n_particles: particles (SPEC §2: 5; gmapping's default is 30).
+      n_particles: particles (the paper: 5; gmapping's default is 30).
       n_beams: lidar beams per scan (the simulator: 100; the CARMEN logs: 180-361).
       map_shape: (H, W) cells of every particle's grid; row 0 at the bottom, as in
         ``activeslam.world.maps``.

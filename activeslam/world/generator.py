@@ -45,7 +45,7 @@ from typing import Sequence
 import numpy as np
 from scipy import ndimage
 
-from activeslam.world.geometry import ROBOT_CLEARANCE, Box, WallSet, ray_cast_walls, rasterize
+from activeslam.world.geometry import ROBOT_CLEARANCE, Box, WallSet, rasterize, ray_cast_walls
 from activeslam.world.maps import GridMap, MapError, vertex_distance_field
 
 START_CLEARANCE = 0.3  # metres: every generated start is at least this far from a wall

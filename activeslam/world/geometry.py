@@ -33,7 +33,7 @@ import numpy as np
 from activeslam.world.maps import GridMap, MapError
 
 DEFAULT_WALL_THICKNESS = 0.15  # metres, every wall of the gym-gazebo worlds
-ROBOT_CLEARANCE = 0.2  # metres: the collision distance (SPEC section 1); loaders refuse nearer starts
+ROBOT_CLEARANCE = 0.2  # metres: the collision distance (paper Sec. 3.1); loaders refuse nearer starts
 _TIE_EPS = 1e-9  # metres: a cell centre this close to a face counts as on it (float noise)
 
 

@@ -54,7 +54,7 @@ from activeslam.world.maps import GridMap, MapError
 ROS_REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 ROS_MODES = ("trinary", "scale", "raw")
 # What save_ros_map writes: 0 (black) = occupied, 254 = free, with map_server's usual thresholds.
-_PGM_OCCUPIED, _PGM_FREE = 0, 254
+PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205  # map_server's trinary grey levels
 _SAVE_OCCUPIED_THRESH, _SAVE_FREE_THRESH = 0.65, 0.196
 DEFAULT_RESOLUTION = 0.05  # metres per cell
 DEFAULT_MARGIN = 0.5  # metres of free space around a JSON world's walls
@@ -232,43 +232,63 @@ def load_ros_map(yaml_path: PathLike, start_pose: Sequence[float] | None = None)
     return _finish(grid)
 
 
-def save_ros_map(grid: GridMap, yaml_path: PathLike) -> Path:
-    """Write a GridMap as a ROS map_server map: ``<stem>.pgm`` beside ``yaml_path``.
+def ros_image(occupied: np.ndarray, known: np.ndarray | None = None) -> np.ndarray:
+    """uint8[H, W] trinary map_server image (row 0 = the map's top) of a grid whose row 0 is
+    its bottom: 0 occupied, 254 free, 205 unknown (cells where ``known`` is False)."""
+    occupied = np.asarray(occupied, bool)
+    free = PGM_FREE if known is None else np.where(np.asarray(known, bool), PGM_FREE, PGM_UNKNOWN)
+    return np.ascontiguousarray(np.flipud(np.where(occupied, PGM_OCCUPIED, free).astype(np.uint8)))
 
-    The image is an 8-bit binary PGM (P5), 0 = occupied and 254 = free, its top row the
-    map's top; the YAML has the standard keys (``image`` relative, ``mode: trinary``,
-    ``negate: 0``, thresholds 0.65 / 0.196, ``origin [x, y, 0.0]``) plus the
-    ``start_pose`` extension. Reading it back gives the same grid, origin, resolution and
-    start pose (floats are written with full precision).
+
+def write_ros_map(yaml_path: PathLike, image: np.ndarray, origin, resolution: float,
+                  start_pose=None, comment: str | None = None) -> Path:
+    """Write ``image`` (:func:`ros_image`) as ``<stem>.pgm`` beside a map_server YAML.
+
+    The image is an 8-bit binary PGM (P5); the YAML has the standard keys (``image``
+    relative, ``mode: trinary``, ``negate: 0``, thresholds 0.65 / 0.196, ``origin [x, y,
+    0.0]``) plus, when given, the ``start_pose`` extension. Floats are written with full
+    precision, so reading the map back gives the same grid, origin and resolution.
 
     Returns:
       the YAML path.
     """
     path = Path(yaml_path)
     pgm = path.with_suffix(".pgm")
-    img = np.where(np.flipud(grid.occupancy), _PGM_OCCUPIED, _PGM_FREE).astype(np.uint8)
-    h, w = img.shape
+    h, w = image.shape
     doc = {
         "image": pgm.name,
         "mode": "trinary",
-        "resolution": float(grid.resolution),
-        "origin": [float(grid.origin[0]), float(grid.origin[1]), 0.0],
+        "resolution": float(resolution),
+        "origin": [float(origin[0]), float(origin[1]), 0.0],
         "negate": 0,
         "occupied_thresh": _SAVE_OCCUPIED_THRESH,
         "free_thresh": _SAVE_FREE_THRESH,
-        "start_pose": [float(v) for v in grid.start_pose],
     }
-    header = f"# {grid.name}: written by activeslam (start_pose is an activeslam extension)\n"
+    if start_pose is not None:
+        doc["start_pose"] = [float(v) for v in start_pose]
+    header = f"# {comment}\n" if comment else ""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(pgm, "wb") as f:
             f.write(b"P5\n%d %d\n255\n" % (w, h))
-            f.write(np.ascontiguousarray(img).tobytes())
+            f.write(np.ascontiguousarray(image, np.uint8).tobytes())
         # safe_dump writes floats with repr precision and in a form YAML reads back as floats.
         path.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None), encoding="utf-8")
     except OSError as e:
         raise MapError(str(path), f"cannot be written ({e.strerror or e})") from None
     return path
+
+
+def save_ros_map(grid: GridMap, yaml_path: PathLike) -> Path:
+    """Write a GridMap as a ROS map_server map (:func:`write_ros_map`), 0 = occupied and
+    254 = free, with its ``start_pose``. Reading it back gives the same grid, origin,
+    resolution and start pose.
+
+    Returns:
+      the YAML path.
+    """
+    return write_ros_map(yaml_path, ros_image(grid.occupancy), grid.origin, grid.resolution, grid.start_pose,
+                         comment=f"{grid.name}: written by activeslam (start_pose is an activeslam extension)")
 
 
 # ----------------------------------------------------------------------------- plain images

@@ -36,7 +36,6 @@ import numpy as np
 from flax import struct
 from scipy import ndimage
 
-
 # Clearance (cells) of the space outside the grid: any ray reaching it leaves for good.
 _OPEN_SPACE = 1e6
 

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from activeslam.world.sensors import beam_angles
+
 
 def grid_traversal_ranges(
     occupancy: np.ndarray,
@@ -109,7 +111,7 @@ class NumpyWorld:
         self.grid = grid
         self._bilinear = bilinear
         self.vdist = grid.vertex_distance()
-        self.beam_angles = np.linspace(-fov / 2, fov / 2, n_beams)
+        self.beam_angles = np.asarray(beam_angles(n_beams, fov), np.float64)
         self.min_range, self.max_range, self.noise_std = min_range, max_range, noise_std
         self.n_substeps, self.action_time, self.collision_radius = n_substeps, action_time, collision_radius
         self.rng = np.random.default_rng(seed)

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from activeslam.world.maps import MapData
+from activeslam.world.sensors import beam_angles
 
 # How far past a cell boundary a traversal step lands (m): enough to leave the cell in
 # float32 at 10 m, small against the 1 cm rounding of the lidar.
@@ -142,7 +143,6 @@ def cast_scan(
     # +1: the ray table's border cell.
     px = (pose[0] - map_data.origin[0]) / res + 1.0
     py = (pose[1] - map_data.origin[1]) / res + 1.0
-    max_t = max_range / res
     t = jax.vmap(cast_ray, in_axes=(None, None, None, None, 0, 0, None, None))(
         map_data.ray_table, map_data.run_table, px, py, dx, dy, max_range / res, n_iters
     )
@@ -150,8 +150,8 @@ def cast_scan(
 
 
 def beam_directions(n_beams: int, fov: float) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(cos, sin) of ``n_beams`` angles evenly spread over ``fov`` radians, centred ahead."""
-    angles = jnp.linspace(-fov / 2, fov / 2, n_beams)
+    """(cos, sin) of the lidar's ``n_beams`` angles over ``fov`` radians (``sensors.beam_angles``)."""
+    angles = beam_angles(n_beams, fov)
     return jnp.cos(angles), jnp.sin(angles)
 
 

@@ -20,11 +20,6 @@ from activeslam.world.raycast import obstacle_distance
 PAPER_ACTIONS = ((0.3, 0.0), (0.05, 0.3), (0.05, -0.3))
 
 
-def wrap_angle(theta: jnp.ndarray) -> jnp.ndarray:
-    """Wrap angles (rad) to [-pi, pi)."""
-    return (theta + jnp.pi) % (2 * jnp.pi) - jnp.pi
-
-
 def unicycle_arc(pose: jnp.ndarray, v: jnp.ndarray, omega: jnp.ndarray, dt: jnp.ndarray) -> jnp.ndarray:
     """Exact unicycle motion for ``dt`` seconds at constant (v, omega).
 

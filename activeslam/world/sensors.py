@@ -22,10 +22,19 @@ trans_per_rad 0.01 m/rad, rot_per_rad 0.05 rad/rad, rot_per_m 0.02 rad/m, no yaw
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
-from activeslam.world.robot import wrap_angle
+
+def beam_angles(n_beams: int, fov: float = math.pi) -> jnp.ndarray:
+    """f32[n_beams] beam angles relative to the heading (rad), evenly over [-fov/2, fov/2],
+    right to left (the paper's lidar: 100 beams over the front 180 degrees).
+
+    The one definition of the beam layout: the ray caster, the filter, the viewer, the
+    NumPy reference and the CARMEN reader all take their angles from here."""
+    return jnp.linspace(-fov / 2, fov / 2, n_beams)
 
 
 def lidar_reading(
@@ -49,21 +58,6 @@ def lidar_reading(
     rounded = jnp.round(noisy / range_resolution) * range_resolution
     reading = jnp.clip(rounded, min_range, max_range)
     return jnp.where(true_ranges >= max_range, max_range, reading)
-
-
-def relative_motion(pose_from: jnp.ndarray, pose_to: jnp.ndarray) -> jnp.ndarray:
-    """f32[3] motion from ``pose_from`` to ``pose_to`` in the frame of ``pose_from``."""
-    c, s = jnp.cos(pose_from[2]), jnp.sin(pose_from[2])
-    dx, dy = pose_to[0] - pose_from[0], pose_to[1] - pose_from[1]
-    return jnp.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(pose_to[2] - pose_from[2])])
-
-
-def compose(pose: jnp.ndarray, delta: jnp.ndarray) -> jnp.ndarray:
-    """f32[3] pose ⊕ delta: apply a motion expressed in the pose's own frame."""
-    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
-    return jnp.stack(
-        [pose[0] + c * delta[0] - s * delta[1], pose[1] + s * delta[0] + c * delta[1], wrap_angle(pose[2] + delta[2])]
-    )
 
 
 def noisy_odometry(key: jax.Array, true_delta: jnp.ndarray, noise: jnp.ndarray) -> jnp.ndarray:

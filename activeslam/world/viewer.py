@@ -32,6 +32,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from activeslam.world.maps import GridMap, MapData, MapError
+from activeslam.world.sensors import beam_angles as lidar_beam_angles
 
 ROBOT_RADIUS = 0.2  # m: the collision radius, drawn as the robot's body
 DEFAULT_MAX_RANGE = 10.0  # m: beams at this range are no-returns (no endpoint dot)
@@ -102,7 +103,7 @@ def beam_endpoints(pose: np.ndarray, ranges: np.ndarray, beam_angles: np.ndarray
     x, y, theta = np.asarray(pose, float)[:3]
     ranges = np.asarray(ranges, float)
     if beam_angles is None:
-        beam_angles = np.linspace(-np.pi / 2, np.pi / 2, ranges.shape[0])
+        beam_angles = lidar_beam_angles(ranges.shape[0])
     angles = theta + np.asarray(beam_angles, float)
     if angles.shape != ranges.shape:
         raise ValueError(f"{ranges.shape[0]} ranges but {angles.shape[0]} beam angles")

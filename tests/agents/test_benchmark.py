@@ -2,7 +2,7 @@
 
 import pytest
 
-from activeslam.agents.benchmark import benchmark_learner
+from activeslam.bench.learner import benchmark_learner
 
 
 def test_rows_for_each_n():

@@ -11,8 +11,9 @@ import jax
 import numpy as np
 import pytest
 
-from activeslam.agents.experiment import ConfigError, ExperimentConfig, restore_experiment, run_experiment
-from activeslam.agents.tensorboard import EventWriter, crc32c, read_events
+from activeslam.runs.config import ConfigError, ExperimentConfig
+from activeslam.runs.experiment import restore_experiment, run_experiment
+from activeslam.runs.tensorboard import EventWriter, crc32c, read_events
 from experiments import train as train_cli
 
 TINY = dict(agent="d3qn", map="env1", episodes=5, seeds=2, init="random", chunk_steps=16, eval_episodes=1,
@@ -177,7 +178,7 @@ def test_training_on_starts_from_the_source_and_checks_it(full_run, tmp_path, ca
             ExperimentConfig(**{**base, **bad}).validate()
     cfg = ExperimentConfig(**base)
     assert cfg.resolved().init is None
-    from activeslam.agents.experiment import build
+    from activeslam.runs.experiment import build
 
     trainer, keys, hypers, _ = build(cfg)
     runs, _ = trainer.init(keys, hypers, full["state"].agent)
@@ -215,7 +216,7 @@ def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
         assert abs(learn - ret) <= steps_ok + 1e-3
         assert learn != ret
     # The filter's entropy at every step, per episode, and R_aug's term recomputed from it.
-    from activeslam.agents.experiment import load_step_logs
+    from activeslam.runs.logs import load_step_logs
 
     per_episode = load_step_logs(str(tmp_path / "aug"), "entropy")[0]
     assert [len(v) for v in per_episode] == [int(e["length"]) for e in eps]

@@ -8,7 +8,7 @@ import pytest
 from activeslam.agents.dqn import DQN, dqn_config
 from activeslam.agents.envs import CartPole
 from activeslam.agents.pretrain import PretrainConfig, heuristic_rollouts
-from activeslam.agents.trainer import Trainer, TrainConfig
+from activeslam.agents.trainer import TrainConfig, Trainer
 
 ENV = CartPole()
 
@@ -57,11 +57,11 @@ def test_pretrained_network_acts_like_the_heuristic():
 
 @pytest.mark.slow
 def test_pretrained_d3qn_drives_env1_like_the_heuristic():
-    from activeslam.agents.heuristic import reactive_action
-    from activeslam.world import ActiveSLAMEnv, EnvConfig
+    from activeslam.policies.heuristic import reactive_action
+    from activeslam.task import ActiveSLAMEnv, TaskConfig
 
-    env = ActiveSLAMEnv(EnvConfig(coverage=False))
-    eval_env = ActiveSLAMEnv(EnvConfig(coverage=True))
+    env = ActiveSLAMEnv(TaskConfig(coverage=False))
+    eval_env = ActiveSLAMEnv(TaskConfig(coverage=True))
     agent = DQN(dqn_config("d3qn"), env.num_actions, input_scale=0.1)
     trainer = Trainer(env, env.make_params("env1"), agent, TrainConfig(episodes=1, eval_episodes=3),
                       eval_env=eval_env, eval_params=eval_env.make_params("env1"), init_policy=reactive_action)

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from activeslam.agents.sb3_reference import sb3_missing
+from activeslam.bench.sb3_reference import sb3_missing
 
 
 def test_missing_note_names_the_extra_or_is_none():
@@ -15,7 +15,7 @@ def test_missing_note_names_the_extra_or_is_none():
 @pytest.mark.slow
 def test_tiny_timing_gives_positive_finite_rates():
     pytest.importorskip("stable_baselines3")
-    from activeslam.agents.sb3_reference import benchmark_sb3_dqn
+    from activeslam.bench.sb3_reference import benchmark_sb3_dqn
 
     row = benchmark_sb3_dqn("env1", steps=200, updates=50, env_steps=50, learning_starts=100)
     for key in ("env_steps_per_s", "updates_per_s", "gym_env_steps_per_s"):

@@ -8,7 +8,7 @@ import numpy as np
 from activeslam.agents.dqn import DQN, dqn_config
 from activeslam.agents.envs import CartPole
 from activeslam.agents.schedules import linear_epsilon
-from activeslam.agents.trainer import Trainer, TrainConfig, episodes_from_logs
+from activeslam.agents.trainer import TrainConfig, Trainer, episodes_from_logs
 
 ENV = CartPole()
 

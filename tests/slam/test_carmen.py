@@ -7,11 +7,11 @@ import jax
 import numpy as np
 import pytest
 
+from activeslam.bench.synthetic_logs import simulate_drive, write_drive_log
 from activeslam.slam import io
 from activeslam.slam.carmen import CarmenError, beam_angles, read_carmen, write_carmen
 from activeslam.slam.offline import corrupt_odometry
-from activeslam.slam.synthetic import simulate_drive, write_drive_log
-from activeslam.world import ActiveSLAMEnv
+from activeslam.world import WorldEnv
 
 
 def test_round_trip_plain_and_gzip(tmp_path):
@@ -85,7 +85,7 @@ def test_odometry_corruption_is_seeded_and_biased():
 @pytest.fixture(scope="module")
 def simulated_log(tmp_path_factory):
     """A 150-decision env1 drive written as a CARMEN log (its odometry: the env's noisy one)."""
-    drive = simulate_drive(jax.random.key(7), 150, "env1", env=ActiveSLAMEnv(coverage=False))
+    drive = simulate_drive(jax.random.key(7), 150, "env1", env=WorldEnv(coverage=False))
     assert not drive.collided
     path = write_drive_log(tmp_path_factory.mktemp("log") / "env1.log.gz", drive)
     return path, drive

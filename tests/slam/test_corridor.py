@@ -7,7 +7,7 @@ import pytest
 
 from activeslam.slam import SLAMConfig, SLAMParams
 from activeslam.slam.offline import run_filter_scan
-from activeslam.world import ActiveSLAMEnv
+from activeslam.world import WorldEnv
 from activeslam.world.maps import GridMap
 
 N_SEEDS, N_STEPS = 16, 20
@@ -20,7 +20,7 @@ def corridor_runs():
     occ = np.zeros((h, w), bool)
     occ[:3], occ[-3:], occ[:, :3], occ[:, -3:] = True, True, True, True
     corridor = GridMap(occ, 0.05, (0.0, 0.0), start_pose=(1.0, 1.2, 0.0), name="corridor")
-    env = ActiveSLAMEnv(coverage=False)
+    env = WorldEnv(coverage=False)
     params = env.make_params(corridor)
 
     def drive(key):
@@ -28,7 +28,7 @@ def corridor_runs():
 
         def body(state, k):
             obs, state, *_, info = env.step(k, state, 0, params)
-            return state, (obs, info["odom_delta"])
+            return state, (obs, info.odom_delta)
 
         _, (scans, deltas) = jax.lax.scan(body, state, jax.random.split(key, N_STEPS))
         return jnp.concatenate([obs[None], scans]), deltas

@@ -5,11 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from activeslam.bench.synthetic_logs import simulate_drive
 from activeslam.slam import SLAMConfig, SLAMParams
 from activeslam.slam.metrics import absolute_trajectory_error
 from activeslam.slam.offline import run_filter_scan
-from activeslam.slam.synthetic import simulate_drive
-from activeslam.world import ActiveSLAMEnv
+from activeslam.world import WorldEnv
 
 N_SEEDS, N_STEPS = 16, 500
 
@@ -17,7 +17,7 @@ N_SEEDS, N_STEPS = 16, 500
 @pytest.fixture(scope="module")
 def env1_runs():
     """16 drives of 500 decisions in env1 (default odometry noise) and the filter on each."""
-    env = ActiveSLAMEnv(coverage=False)
+    env = WorldEnv(coverage=False)
     drives = [simulate_drive(jax.random.key(seed), N_STEPS, "env1", env=env) for seed in range(N_SEEDS)]
     assert not any(d.collided for d in drives)
     params = env.make_params("env1")

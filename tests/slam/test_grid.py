@@ -5,8 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from activeslam.slam import NO_MATCH, SLAMConfig, SLAMParams
-from activeslam.slam import grid
+from activeslam.slam import NO_MATCH, SLAMConfig, SLAMParams, grid
 
 ORIGIN = np.array([-2.7, -3.1], np.float32)
 

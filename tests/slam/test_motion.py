@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from activeslam.se2 import compose
 from activeslam.slam.motion import draw_from_motion, motion_noise_std
 from activeslam.slam.types import SLAMParams
-from activeslam.world.sensors import compose
 
 
 def test_noise_std_is_gmappings_formula():

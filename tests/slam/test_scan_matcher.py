@@ -5,8 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from activeslam.slam import SLAMConfig, SLAMParams
-from activeslam.slam import grid, scan_matcher
+from activeslam.slam import SLAMConfig, SLAMParams, grid, scan_matcher
 
 ORIGIN = jnp.asarray([-2.7, -3.1], jnp.float32)
 CONFIG = SLAMConfig(map_shape=(120, 120), n_free_samples=8, matcher_iters=30)

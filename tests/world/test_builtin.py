@@ -5,9 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from activeslam.world.geometry import face_aligned_offset
 from activeslam.world.builtin import BUILTIN_NAMES, builtin_map, builtin_walls, gazebo_world
-from activeslam.world.geometry import distance_to_walls, ray_intervals, wall_extent
+from activeslam.world.geometry import distance_to_walls, face_aligned_offset, ray_intervals, wall_extent
 from activeslam.world.maps import MapError, bilinear
 
 # The extents printed in reference/worlds.md (x min, x max, y min, y max of the box

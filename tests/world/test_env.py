@@ -8,8 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from activeslam.autoreset import AutoResetWrapper
+from activeslam.task import ActiveSLAMEnv
 from activeslam.world.builtin import builtin_map
-from activeslam.world.env import ActiveSLAMEnv, AutoResetWrapper, EnvConfig
+from activeslam.world.env import EnvConfig
 from activeslam.world.maps import stack_maps
 from activeslam.world.numpy_reference import NumpyWorld
 
@@ -39,7 +41,7 @@ def drive_tour(env, params, waypoints, seed=0, max_steps=500):
             break
         key, sub = jax.random.split(key)
         obs, state, reward, terminated, truncated, info = step(sub, state, waypoint_action(pose, waypoints[k]), params)
-        coverages.append(float(info["coverage"]))
+        coverages.append(float(info.coverage))
         rewards.append(float(reward))
         assert not bool(terminated), f"collided at {np.asarray(state.pose)}"
     return np.asarray(coverages), np.asarray(rewards), k
@@ -67,10 +69,10 @@ def test_reward_and_collision_termination():
         total += float(reward)
         if terminated:
             break
-    assert bool(terminated) and bool(info["collision"])
+    assert bool(terminated) and bool(info.collision)
     assert float(reward) == -100.0 and not bool(truncated)
     # Stopped at the first substep (0.03 m apart) inside the clearance, not in the wall.
-    x, y, _ = np.asarray(info["pose"])
+    x, y, _ = np.asarray(info.pose)
     assert 0.2 - 0.03 - 1e-3 < builtin_map("env1").distance_at(x, y) < 0.2
 
 
@@ -117,7 +119,7 @@ def test_odometry_noise_grows_with_motion():
     obs, state = env.reset(jax.random.key(0), params)
     keys = jax.random.split(jax.random.key(1), 1000)
     _, _, _, _, _, info = jax.vmap(env.step, in_axes=(0, None, None, None))(keys, state, 0, params)
-    delta = np.asarray(info["odom_delta"])
+    delta = np.asarray(info.odom_delta)
     # Forward 0.3 m: sigma_trans = 0.05 * 0.3, sigma_rot = 0.02 * 0.3 (sensors.py defaults).
     assert abs(delta[:, 0].mean() - 0.3) < 1e-3
     assert abs(delta[:, 0].std() - 0.015) < 0.0015
@@ -156,7 +158,7 @@ def test_autoreset_returns_new_episode_and_keeps_final_obs():
     np.testing.assert_allclose(state.pose, params.map.start_pose)
     assert int(state.time) == 0
     assert float(state.coverage) < 0.5
-    assert not np.allclose(info["final_obs"], obs)
+    assert not np.allclose(info.final_obs, obs)
 
 
 def test_each_env_can_hold_its_own_map():

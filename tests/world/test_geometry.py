@@ -11,8 +11,8 @@ from activeslam.world.geometry import (
     WallSet,
     distance_to_walls,
     inside_walls,
-    ray_cast_walls,
     rasterize,
+    ray_cast_walls,
     wall_extent,
 )
 from activeslam.world.maps import MapError

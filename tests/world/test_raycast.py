@@ -68,9 +68,9 @@ def test_start_scans_are_exact(name):
     dirs = (math.cos(th) * cos - math.sin(th) * sin, math.sin(th) * cos + math.cos(th) * sin)
     ref = grid_traversal_ranges(grid.occupancy, grid.origin, grid.resolution, x, y, None, MAX_RANGE, dirs)
     np.testing.assert_allclose(jax_scans(grid, np.asarray([grid.start_pose]), LONG_ITERS)[0], ref, atol=0.02)
-    from activeslam.world.env import ActiveSLAMEnv
+    from activeslam.world import WorldEnv
 
-    params = ActiveSLAMEnv().make_params(name)
+    params = WorldEnv().make_params(name)
     np.testing.assert_allclose(params.start_ranges, ref, atol=0.02)
 
 

@@ -3,20 +3,19 @@
 Importing this module registers ``activeslam/ActiveSLAM-v0``::
 
     import gymnasium
-    import activeslam.world.gym_adapter  # registers the id
+    import activeslam  # registers the id (gymnasium.make("activeslam:activeslam/ActiveSLAM-v0") imports it)
 
     env = gymnasium.make("activeslam/ActiveSLAM-v0", map="env1", render_mode="rgb_array")
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(0)  # 0 forward, 1 left, 2 right
     frame = env.render()  # uint8[H, W, 3]
 
-(``gymnasium.make("activeslam.world.gym_adapter:activeslam/ActiveSLAM-v0", ...)`` imports
-and registers in one go.)
+(``gymnasium.make("activeslam:activeslam/ActiveSLAM-v0", ...)`` imports and registers in one go.)
 
 Design choices:
 
 * **One time limit.** The environment truncates by itself after ``max_steps`` decisions
-  (500, an :class:`EnvParams` field). The id is registered with
+  (500, a :class:`~activeslam.task.env.TaskParams` field). The id is registered with
   ``max_episode_steps=None`` so that ``gymnasium.make`` adds no ``TimeLimit`` on top;
   change the limit with ``max_steps=``. (Passing ``max_episode_steps=`` to
   ``gymnasium.make`` still adds Gymnasium's own ``TimeLimit``, and the earlier of the two
@@ -26,14 +25,16 @@ Design choices:
   the compiled step (a 32-bit integer: without ``jax_enable_x64`` JAX keeps only 32 bits
   of a seed). The same seed therefore gives the same episode, bit for bit.
 * **Compile once.** The jitted reset and step are shared by every instance with the
-  same :class:`EnvConfig` (they take the params as an argument, so a different map of the
+  same :class:`~activeslam.task.env.TaskConfig` (they take the params as an argument, so a different map of the
   same shape reuses them); an action is always passed as an ``int32`` scalar so that the
   step never retraces. :attr:`ActiveSLAMGymEnv.trace_counts` counts the traces.
 * **Host values.** ``step`` returns NumPy: ``obs: f32[n_beams]`` (fresh, writable),
   ``reward: float``, ``terminated: bool``, ``truncated: bool`` and ``info`` with
   ``pose: f32[3]`` (true x, y, theta), ``odom_pose: f32[3]``, ``odom_delta: f32[3]``,
   ``coverage: float``, ``collision: bool``, ``success: bool``,
-  ``extrinsic_reward: float`` and ``time: int``.
+  ``extrinsic_reward: float`` and ``time: int`` (the fields of
+  :class:`~activeslam.task.env.StepInfo`); with ``slam=True`` also ``sigma``, ``slam_pose``,
+  ``n_eff``, ``resampled`` and every criterion (``d_opt``, ``entropy``, ...).
 """
 
 from __future__ import annotations
@@ -49,38 +50,46 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
-from activeslam.world.env import ActiveSLAMEnv, EnvConfig, EnvParams, EnvState
+from activeslam import ENV_ID
+from activeslam.slam.types import SLAMParams
+from activeslam.task.env import ActiveSLAMEnv, StepInfo, TaskConfig, TaskParams, TaskState
+from activeslam.task.rewards import RewardParams
+from activeslam.world.env import EnvParams
 from activeslam.world.io import load_map
 from activeslam.world.maps import GridMap
 
-ENV_ID = "activeslam/ActiveSLAM-v0"
+__all__ = ["ENV_ID", "ActiveSLAMGymEnv", "host_info"]
 
 # EnvParams fields computed from the map, not settable by keyword.
 _DERIVED_PARAMS = ("map", "start_ranges", "start_swept", "start_logits")
-PARAM_NAMES = tuple(f.name for f in dataclasses.fields(EnvParams) if f.name not in _DERIVED_PARAMS)
-CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(EnvConfig))
+PARAM_NAMES = tuple(
+    [f.name for f in dataclasses.fields(EnvParams) if f.name not in _DERIVED_PARAMS]
+    + [f.name for f in dataclasses.fields(RewardParams)]
+    + [f.name for f in dataclasses.fields(SLAMParams)]
+)
+CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(TaskConfig)) + ("reward", "criterion")
 ADAPTER_NAMES = ("map", "start_pose", "resolution", "map_options", "render_mode", "render_size_px")
 
-# Traces of the compiled reset/step per EnvConfig (incremented only while JAX traces).
+# Traces of the compiled reset/step per TaskConfig (incremented only while JAX traces).
 _TRACES: Counter = Counter()
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled(config: EnvConfig):
+def _compiled(config: TaskConfig, reward: str, criterion: str | None):
     """(env, jitted reset, jitted step) for one static configuration, built once per process."""
-    env = ActiveSLAMEnv(config)
+    env = ActiveSLAMEnv(config, reward=reward, criterion=criterion)
 
-    def reset(key: jax.Array, params: EnvParams):
-        _TRACES[(config, "reset")] += 1
+    def reset(key: jax.Array, params: TaskParams):
+        _TRACES[(config, reward, criterion, "reset")] += 1
         key, k_reset = jax.random.split(key)
         obs, state = env.reset(k_reset, params)
         return key, obs, state
 
-    def step(key: jax.Array, state: EnvState, action: jnp.ndarray, params: EnvParams):
-        _TRACES[(config, "step")] += 1
+    def step(key: jax.Array, state: TaskState, action: jnp.ndarray, params: TaskParams):
+        _TRACES[(config, reward, criterion, "step")] += 1
         key, k_step = jax.random.split(key)
-        obs, state, reward, terminated, truncated, info = env.step(k_step, state, action, params)
-        return key, obs, state, reward, terminated, truncated, info
+        obs, state, r, terminated, truncated, info = env.step(k_step, state, action, params)
+        return key, obs, state, r, terminated, truncated, info
 
     return env, jax.jit(reset), jax.jit(step)
 
@@ -94,6 +103,21 @@ def _split_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any
     config = {k: v for k, v in kwargs.items() if k in CONFIG_NAMES}
     params = {k: v for k, v in kwargs.items() if k in PARAM_NAMES}
     return config, params
+
+
+def host_info(info: StepInfo) -> dict[str, Any]:
+    """A step's info as a flat dict of Python scalars and NumPy arrays (criteria by key; the
+    filter's fields only when it runs)."""
+    out = {}
+    for f in dataclasses.fields(info):
+        value = getattr(info, f.name)
+        if value is None:
+            continue
+        if isinstance(value, dict):
+            out.update({k: _host(v) for k, v in value.items()})
+        else:
+            out[f.name] = _host(value)
+    return out
 
 
 def _host(x: Any) -> Any:
@@ -110,9 +134,7 @@ class ActiveSLAMGymEnv(gymnasium.Env):
     Example::
 
         import gymnasium
-        import activeslam.world.gym_adapter
-
-        env = gymnasium.make("activeslam/ActiveSLAM-v0", map="env3", lidar_noise_std=0.02)
+        env = gymnasium.make("activeslam:activeslam/ActiveSLAM-v0", map="env3", lidar_noise_std=0.02)
         obs, info = env.reset(seed=1)
         while True:
             obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
@@ -130,8 +152,9 @@ class ActiveSLAMGymEnv(gymnasium.Env):
       map_options: further keywords of the image reader (``threshold``, ``origin``, ``negate``).
       render_mode: ``None`` or ``"rgb_array"`` (:func:`activeslam.world.viewer.render_rgb`).
       render_size_px: the longer side of a rendered frame (pixels).
-      **kwargs: any :class:`EnvConfig` field (``n_beams``, ``coverage``, ``random_start``, ...)
-        or :class:`EnvParams` field (``lidar_noise_std``, ``max_steps``, ...).
+      **kwargs: any :class:`~activeslam.task.env.TaskConfig` field (``n_beams``, ``coverage``,
+        ``random_start``, ``slam``, ...), ``reward`` ("extrinsic" or "aug") and ``criterion``,
+        or any world, reward or filter constant (``lidar_noise_std``, ``max_steps``, ``eta``, ...).
 
     Spaces: observations ``Box(lidar_min_range, lidar_max_range, (n_beams,), float32)``
     (the ranges in metres, 0.1 to 10 by default), actions ``Discrete(3)``: 0 forward
@@ -161,8 +184,10 @@ class ActiveSLAMGymEnv(gymnasium.Env):
         else:
             grid = load_map(map, start_pose=start_pose, resolution=resolution, **(map_options or {}))
         self.grid = grid
-        self.config = dataclasses.replace(EnvConfig(), **config_kw)
-        self.env, self._reset_fn, self._step_fn = _compiled(self.config)
+        reward, criterion = config_kw.pop("reward", "extrinsic"), config_kw.pop("criterion", None)
+        self.config = dataclasses.replace(TaskConfig(), **config_kw)
+        self._reward = (reward, criterion)
+        self.env, self._reset_fn, self._step_fn = _compiled(self.config, reward, criterion)
         self.params = self.env.make_params(grid, **params_kw)
         self.render_mode = render_mode
         self.render_size_px = int(render_size_px)
@@ -173,7 +198,7 @@ class ActiveSLAMGymEnv(gymnasium.Env):
         self._beam_angles = np.asarray(self.env.beam_angles)
 
         self._key: jax.Array | None = None
-        self._state: EnvState | None = None
+        self._state: TaskState | None = None
         self._obs: np.ndarray | None = None
         self._trajectory: list[np.ndarray] = []
         self._done = False
@@ -210,7 +235,7 @@ class ActiveSLAMGymEnv(gymnasium.Env):
         out = self._step_fn(self._key, self._state, np.int32(action), self.params)
         self._key, obs, self._state, reward, terminated, truncated, info = out
         obs, reward, terminated, truncated, info = jax.device_get((obs, reward, terminated, truncated, info))
-        info = {k: _host(v) for k, v in info.items()}
+        info = host_info(info)
         self._obs = np.array(obs)
         self._trajectory.append(np.array(info["pose"]))
         terminated, truncated = bool(terminated), bool(truncated)
@@ -241,21 +266,11 @@ class ActiveSLAMGymEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ extras
     @property
-    def state(self) -> EnvState | None:
-        """The current :class:`EnvState` (device arrays), None before the first reset."""
+    def state(self) -> TaskState | None:
+        """The current :class:`~activeslam.task.env.TaskState` (device arrays), None before the first reset."""
         return self._state
 
     @property
     def trace_counts(self) -> dict[str, int]:
         """How many times the shared reset and step of this configuration were traced."""
-        return {name: _TRACES[(self.config, name)] for name in ("reset", "step")}
-
-
-def register() -> None:
-    """Register ``activeslam/ActiveSLAM-v0`` with Gymnasium (idempotent: no override warning)."""
-    if ENV_ID not in gymnasium.registry:
-        # The env truncates at its own max_steps: no TimeLimit on top (max_episode_steps=None).
-        gymnasium.register(id=ENV_ID, entry_point=f"{__name__}:ActiveSLAMGymEnv", max_episode_steps=None)
-
-
-register()
+        return {name: _TRACES[(self.config, *self._reward, name)] for name in ("reset", "step")}

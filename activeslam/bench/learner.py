@@ -18,8 +18,9 @@ import jax
 import numpy as np
 
 from activeslam.agents.dqn import DQN, dqn_config
-from activeslam.agents.trainer import Trainer, TrainConfig
-from activeslam.benchmarks import best_time
+from activeslam.agents.trainer import TrainConfig, Trainer
+from activeslam.bench.world import best_time
+from activeslam.task.env import ActiveSLAMEnv, TaskConfig
 
 
 def benchmark_learner(
@@ -50,11 +51,9 @@ def benchmark_learner(
       second, all learners), ``env_steps_per_s`` (end to end: acting, env, replay, updates),
       ``learner_steps_per_s`` (decisions/s of a single learner), ``compile_s`` (the first chunk).
     """
-    from activeslam.world.env import ActiveSLAMEnv, EnvConfig
-
     if mode not in ("envs", "runs"):
         raise ValueError(f"mode must be 'envs' or 'runs', got {mode!r}")
-    env = ActiveSLAMEnv(EnvConfig(coverage=False))
+    env = ActiveSLAMEnv(TaskConfig(coverage=False))
     params = env.make_params(map)
     rows = []
     for n in ns:

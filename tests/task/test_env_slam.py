@@ -8,12 +8,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from activeslam.world.env import ActiveSLAMEnv, AutoResetWrapper, EnvConfig
+from activeslam.task import ActiveSLAMEnv
 
 
 @pytest.fixture(scope="module")
 def aug_env():
-    env = AutoResetWrapper(ActiveSLAMEnv(slam=True, reward="aug", coverage=False))
+    env = ActiveSLAMEnv(slam=True, reward="aug", coverage=False).auto_reset()
     return env, env.make_params("env1")
 
 
@@ -23,18 +23,19 @@ def test_info_reports_the_filter_and_rewards_follow_eq12(aug_env):
     step = jax.jit(env.step)
     for t, action in enumerate([0, 0, 1, 0, 2, 0]):
         obs, state, reward, terminated, truncated, info = step(jax.random.key(t), state, action, params)
-        sigma = np.asarray(info["sigma"])
+        info = info.step
+        sigma = np.asarray(info.sigma)
         assert sigma.shape == (3, 3)
         np.testing.assert_allclose(sigma, sigma.T, atol=1e-9)
         assert np.linalg.eigvalsh(sigma).min() >= -1e-9
-        d_opt = float(info["d_opt"])
+        d_opt = float(info.criteria["d_opt"])
         np.testing.assert_allclose(d_opt, np.exp(np.log(np.maximum(np.linalg.eigvalsh(sigma), 1e-12)).mean()), rtol=1e-3)
-        assert float(info["e_opt"]) <= float(info["a_opt"]) <= d_opt * (1 + 1e-5) <= float(info["t_opt"]) * (1 + 1e-4)
+        assert float(info.criteria["e_opt"]) <= float(info.criteria["a_opt"]) <= d_opt * (1 + 1e-5) <= float(info.criteria["t_opt"]) * (1 + 1e-4)
         extrinsic = 1.0 if action == 0 else -0.05
-        assert float(info["extrinsic_reward"]) == pytest.approx(extrinsic)
-        assert float(reward) == pytest.approx(extrinsic + math.tanh(params.eta / d_opt), rel=1e-5)
-        assert 0 < float(info["n_eff"]) <= 5 + 1e-4
-        np.testing.assert_allclose(info["slam_pose"][:2], info["pose"][:2], atol=0.3)
+        assert float(info.extrinsic_reward) == pytest.approx(extrinsic)
+        assert float(reward) == pytest.approx(extrinsic + math.tanh(params.reward.eta / d_opt), rel=1e-5)
+        assert 0 < float(info.n_eff) <= 5 + 1e-4
+        np.testing.assert_allclose(info.slam_pose[:2], info.pose[:2], atol=0.3)
 
 
 def test_collision_gets_no_uncertainty_bonus_and_resets_the_filter(aug_env):
@@ -57,11 +58,11 @@ def test_criterion_choice_changes_the_reward():
     params = env.make_params("env1", eta=1.0)
     obs, state = env.reset(jax.random.key(0), params)
     obs, state, reward, _, _, info = env.step(jax.random.key(1), state, 0, params)
-    assert float(reward) == pytest.approx(1.0 + math.tanh(1.0 / float(info["entropy"])), rel=1e-5)
+    assert float(reward) == pytest.approx(1.0 + math.tanh(1.0 / float(info.criteria["entropy"])), rel=1e-5)
 
 
 def test_vmapped_slam_step_compiles_once():
-    env = AutoResetWrapper(ActiveSLAMEnv(slam=True, coverage=False))
+    env = ActiveSLAMEnv(slam=True, coverage=False).auto_reset()
     params = env.make_params("env1")
     n = 4
     _, states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.key(0), n), params)
@@ -74,16 +75,16 @@ def test_vmapped_slam_step_compiles_once():
     for t in range(3):
         out = step(jax.random.key(t), states, jnp.zeros(n, jnp.int32))
         states = out[1]
-    assert np.isfinite(np.asarray(out[5]["d_opt"])).all()
+    assert np.isfinite(np.asarray(out[5].step.criteria["d_opt"])).all()
 
 
 def test_bad_reward_configs_raise():
     with pytest.raises(ValueError, match="slam=True"):
-        EnvConfig(reward="aug")
+        ActiveSLAMEnv(reward="aug")
     with pytest.raises(ValueError, match="criterion"):
-        EnvConfig(slam=True, reward="aug", criterion="x")
+        ActiveSLAMEnv(slam=True, reward="aug", criterion="x")
     with pytest.raises(ValueError, match="reward"):
-        EnvConfig(reward="intrinsic")
+        ActiveSLAMEnv(reward="intrinsic")
 
 
 def test_gymnasium_adapter_takes_slam_and_aug_reward():

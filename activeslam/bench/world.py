@@ -6,34 +6,12 @@ comes from these functions and carries the machine description of :func:`machine
 
 from __future__ import annotations
 
-import os
-import platform
 import time
 from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-
-def machine_info() -> str:
-    """One line describing the CPU, core count, Python, JAX, its devices and the load."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    devices = ", ".join(sorted({d.device_kind for d in jax.devices()}))
-    # The load average says whether other work shared the machine during the run.
-    load = "load average {:.1f} at start".format(os.getloadavg()[0]) if hasattr(os, "getloadavg") else ""
-    return (
-        f"{cpu}; {os.cpu_count()} cores; Python {platform.python_version()}; "
-        f"jax {jax.__version__} on {jax.default_backend()} ({devices}); {load}"
-    )
 
 
 def best_time(fn: Callable[[], object], repeats: int) -> float:
@@ -64,8 +42,8 @@ def benchmark_env(
     Returns:
       rows with keys impl, coverage, n_envs, compile_s, steps_per_s.
     """
+    from activeslam.task.env import ActiveSLAMEnv, AutoResetWrapper
     from activeslam.world.builtin import builtin_map
-    from activeslam.world.env import ActiveSLAMEnv, AutoResetWrapper
     from activeslam.world.numpy_reference import NumpyWorld
 
     rows = []
@@ -127,8 +105,9 @@ def raycast_accuracy(n_poses: int = 300, seed: int = 3) -> list[dict]:
     from activeslam.world.maps import bilinear, to_map_data
     from activeslam.world.numpy_reference import grid_traversal_ranges
     from activeslam.world.raycast import beam_directions, cast_scan
+    from activeslam.world.sensors import beam_angles
 
-    beams = np.linspace(-math.pi / 2, math.pi / 2, 100)
+    beams = np.asarray(beam_angles(100), np.float64)
     cos, sin = beam_directions(100, math.pi)
     rows = []
     for name in BUILTIN_NAMES:

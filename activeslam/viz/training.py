@@ -7,7 +7,7 @@
 * :func:`fig5_retraining`: the return along DQN†'s retraining episodes in env2, beside the
   greedy test returns of the agents trained in env1 only.
 
-Every function takes workdirs (see :mod:`activeslam.agents.experiment`) and returns a
+Every function takes workdirs (see :mod:`activeslam.runs.experiment`) and returns a
 :class:`matplotlib.figure.Figure` (no pyplot state).
 """
 
@@ -118,7 +118,7 @@ def fig3_entropy_occurrence(traditional: Sequence[np.ndarray], uncertainty: Sequ
                             titles: tuple[str, str] = ("traditional (R_F)", "uncertainty-based (R_aug, entropy)")) -> Figure:
     """Two heat-maps of log(1 + occurrences) of the entropy per step along training episodes (one
     run each: per-episode arrays of the filter's entropy, e.g. from
-    :func:`activeslam.agents.experiment.load_step_logs`); the same bins for both."""
+    :func:`activeslam.runs.experiment.load_step_logs`); the same bins for both."""
     both = np.concatenate([np.concatenate([np.asarray(e) for e in s]) for s in (traditional, uncertainty)])
     lo, hi = np.percentile(both, [0.5, 99.5])
     bins = np.linspace(lo, hi, n_bins + 1)
@@ -134,10 +134,3 @@ def fig3_entropy_occurrence(traditional: Sequence[np.ndarray], uncertainty: Sequ
     axes[0].set_ylabel("entropy of Σ (nats)")
     fig.colorbar(im, ax=list(axes), label="log(1 + occurrences)")
     return fig
-
-
-def save(fig: Figure, path: str, dpi: int = 120) -> str:
-    """Write ``fig`` as a PNG (folders made) and return the path."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    return path

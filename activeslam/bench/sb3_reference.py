@@ -90,7 +90,7 @@ def benchmark_sb3_dqn(
     import torch
     from stable_baselines3 import DQN
 
-    from activeslam.world.gym_adapter import ENV_ID
+    from activeslam.task.gym_adapter import ENV_ID
 
     if steps < 1 or updates < 1 or env_steps < 1 or repeats < 1:
         raise ValueError("steps, updates, env_steps and repeats must be positive")
@@ -116,7 +116,7 @@ def benchmark_sb3_dqn(
             max_grad_norm=1e30,  # SB3 always clips; the paper does not
             policy_kwargs=dict(
                 net_arch=[24, 24],
-                activation_fn=torch.nn.LeakyReLU,  # negative slope 0.01, the SPEC's
+                activation_fn=torch.nn.LeakyReLU,  # negative slope 0.01, as our networks
                 optimizer_class=torch.optim.RMSprop,
                 optimizer_kwargs=dict(alpha=0.9, eps=1e-6),
             ),

@@ -1,7 +1,7 @@
 """Simulated drives for the filter, and CARMEN logs made from them.
 
 A drive runs the world (``activeslam.world``) under the reactive heuristic
-(``activeslam.agents.heuristic.reactive_action``) and records, per decision, the scan,
+(``activeslam.policies.heuristic.reactive_action``) and records, per decision, the scan,
 the true pose, the noisy odometry increment and the dead-reckoned pose. The first record
 is the reset's scan at the start pose. ``write_drive_log`` stores a drive as a CARMEN log
 (FLASER ``x y theta`` = the true pose, ``odom_*`` = the dead-reckoned pose) so that the
@@ -19,8 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from activeslam.agents.heuristic import reactive_action
+from activeslam.policies.heuristic import reactive_action
 from activeslam.slam.carmen import write_carmen
+from activeslam.world.env import WorldEnv
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,7 +32,7 @@ class Drive:
       ranges: f32[T + 1, n_beams] scans (the first at the start pose).
       poses: f64[T + 1, 3] true poses.
       odom_poses: f64[T + 1, 3] dead-reckoned poses (the environment's odometry).
-      increments: f64[T, 3] odometry increments (``info["odom_delta"]``).
+      increments: f64[T, 3] odometry increments (``WorldInfo.odom_delta``).
       collided: bool[] whether the drive ended in a collision (then shorter than asked).
       beam_angles: f32[n_beams] (rad).
       action_time: seconds per decision (the log's time step).
@@ -53,9 +54,9 @@ def _drive(key, params, env, n_steps):
 
     def body(carry, k):
         obs, state, alive = carry
-        obs, state, _, terminated, _, info = env.step(k, state, reactive_action(obs), params)
-        alive_after = alive & ~terminated
-        return (obs, state, alive_after), (obs, info["pose"], info["odom_pose"], info["odom_delta"], alive_after)
+        obs, state, info = env.step(k, state, reactive_action(obs), params)
+        alive_after = alive & ~info.collision
+        return (obs, state, alive_after), (obs, info.pose, info.odom_pose, info.odom_delta, alive_after)
 
     _, out = jax.lax.scan(body, (obs, state, jnp.ones((), bool)), jax.random.split(k_steps, n_steps))
     return obs, state.pose, out
@@ -68,12 +69,10 @@ def simulate_drive(key: jax.Array, n_steps: int = 500, map_name: str = "env1", e
       key: PRNG key (lidar and odometry noise).
       n_steps: decisions.
       map_name: a built-in map or map file.
-      env: an ``ActiveSLAMEnv`` (default: one without coverage tracking).
+      env: a :class:`~activeslam.world.env.WorldEnv` (default: one without coverage tracking).
       param_overrides: ``EnvParams`` fields (e.g. ``odom_noise``).
     """
-    from activeslam.world.env import ActiveSLAMEnv
-
-    env = env or ActiveSLAMEnv(coverage=False)
+    env = env or WorldEnv(coverage=False)
     params = env.make_params(map_name, **param_overrides)
     obs0, _, (obs, pose, odom_pose, delta, alive) = _drive(key, params, env, n_steps)
     alive = np.asarray(alive)

@@ -14,10 +14,12 @@ import time
 import jax
 import jax.numpy as jnp
 
-from activeslam.agents.heuristic import reactive_action
-from activeslam.benchmarks import best_time
-from activeslam.slam.filter import filter_step, grid_for_map, reset_filter
+from activeslam.bench.world import best_time
+from activeslam.policies.heuristic import reactive_action
+from activeslam.slam.filter import filter_step, reset_filter
+from activeslam.slam.host import grid_for_map, params_for_lidar
 from activeslam.slam.types import SLAMConfig, SLAMParams
+from activeslam.world.env import WorldEnv
 
 
 def benchmark_slam(
@@ -45,14 +47,12 @@ def benchmark_slam(
       rows with keys n_envs, particles, beams, resolution, matcher_iters, map_shape,
       compile_s, steps_per_s.
     """
-    from activeslam.world.env import ActiveSLAMEnv
-
-    env = ActiveSLAMEnv(coverage=False)
+    env = WorldEnv(coverage=False)
     env_params = env.make_params(map_name)
     m = env_params.map
-    shape, origin = grid_for_map(m.occupancy.shape, m.origin, float(m.resolution))
+    shape, origin = grid_for_map(m.occupancy.shape, m.origin, m.resolution)
     config = config or SLAMConfig(n_beams=env.config.n_beams, map_shape=shape)
-    params = params or SLAMParams(max_range=env_params.lidar_max_range, usable_range=env_params.lidar_max_range)
+    params = params or params_for_lidar(env_params.lidar_max_range)
     angles = env.beam_angles
     rows = []
     for n in n_envs_list:
@@ -72,8 +72,8 @@ def benchmark_slam(
                 obs, states, filters, acc = carry
                 k_env, k_slam = jax.random.split(k)
                 actions = jax.vmap(reactive_action)(obs)
-                obs, states, _, _, _, info = env_step(jax.random.split(k_env, n), states, actions, env_params)
-                filters, slam_info = slam_step(jax.random.split(k_slam, n), filters, info["odom_delta"], obs, angles, params, config)
+                obs, states, info = env_step(jax.random.split(k_env, n), states, actions, env_params)
+                filters, slam_info = slam_step(jax.random.split(k_slam, n), filters, info.odom_delta, obs, angles, params, config)
                 return (obs, states, filters, acc + slam_info["d_opt"].sum()), None
 
             (obs, states, filters, acc), _ = jax.lax.scan(body, (obs, states, filters, jnp.zeros(())), jax.random.split(key, steps))

@@ -30,6 +30,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse
 
+from activeslam.viz import save_figure  # noqa: F401  (re-exported: figures.save_figure)
+
 CHI2_2DOF_95 = 5.991464547107979  # 95 % quantile of chi^2 with 2 degrees of freedom
 # One colour per agent, in order (the paper: D3QN red, D3QN‡ blue).
 AGENT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
@@ -235,13 +237,3 @@ def fig7_grid(results: dict, agents: list[str] | None = None, maps: list[str] | 
         for j, m in enumerate(maps):
             fig7_trajectory(results, m, agent, ax=axes[i, j], **kw)
     return fig
-
-
-def save_figure(fig: Figure, path: str, dpi: int = 150) -> str:
-    """Write ``fig`` to ``path`` (format from the suffix); returns the path."""
-    import os
-
-    parent = os.path.dirname(os.path.abspath(path))
-    os.makedirs(parent, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    return path

@@ -8,10 +8,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from PIL import Image
 
-import activeslam.world.gym_adapter  # noqa: F401  (registers activeslam/ActiveSLAM-v0)
+import activeslam.task.gym_adapter  # noqa: F401  (registers activeslam/ActiveSLAM-v0)
+from activeslam.task.gym_adapter import ENV_ID, ActiveSLAMGymEnv
 from activeslam.world.builtin import builtin_map
 from activeslam.world.generator import generate_maze
-from activeslam.world.gym_adapter import ENV_ID, ActiveSLAMGymEnv
 from activeslam.world.io import save_ros_map
 from activeslam.world.maps import MapError
 
@@ -36,10 +36,10 @@ def wrappers_of(env):
 
 
 def test_registration_is_idempotent_and_adds_no_time_limit():
-    activeslam.world.gym_adapter.register()  # again: no "overriding" warning (warnings are errors)
+    activeslam._register_gymnasium()  # again: no "overriding" warning (warnings are errors)
     spec = gymnasium.spec(ENV_ID)
     assert spec.max_episode_steps is None
-    assert spec.entry_point == "activeslam.world.gym_adapter:ActiveSLAMGymEnv"
+    assert spec.entry_point == "activeslam.task.gym_adapter:ActiveSLAMGymEnv"
 
 
 def test_check_env_passes():

@@ -1,0 +1,104 @@
+"""Greedy episodes of trained learners in lockstep: the one rollout that the trainer's
+evaluations and :mod:`activeslam.evaluation` share.
+
+R learners (a leading run axis on their states), N episodes each, on any gymnax-style env;
+what is kept of each step is the caller's ``record`` function. Episodes end at
+``terminated | truncated`` or after ``max_steps`` decisions; a ``lax.while_loop`` over chunks
+of ``chunk_steps`` decisions stops once every episode has ended, so the records do not
+depend on ``chunk_steps``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+
+
+def fold_in_keys(key: jax.Array, n: int) -> jax.Array:
+    """Step keys ``fold_in(key, t)``, t < n (what :mod:`activeslam.evaluation` uses)."""
+    return jax.vmap(lambda t: jax.random.fold_in(key, t))(jnp.arange(n))
+
+
+def split_keys(key: jax.Array, n: int) -> jax.Array:
+    """Step keys ``split(key, n)`` (what the trainer's evaluations use)."""
+    return jax.random.split(key, n)
+
+
+def greedy_rollout(
+    env: Any,
+    greedy_action: Callable[[Any, jnp.ndarray], jnp.ndarray],
+    agent_states: Any,
+    keys: jax.Array,
+    params: Any,
+    max_steps: int,
+    record: Callable[..., Any],
+    step_keys: Callable[[jax.Array, int], jax.Array] = fold_in_keys,
+    chunk_steps: int = 25,
+) -> tuple[jnp.ndarray, Any]:
+    """Greedy episodes of R agents, N episodes each, in lockstep (pure; jit it).
+
+    Args:
+      env: ``reset(key, params)`` and ``step(key, state, action, params) -> (obs, state,
+        reward, terminated, truncated, info)`` (static).
+      greedy_action: ``(agent_state, obs f32[N, *obs_shape]) -> i32[N]`` (static).
+      agent_states: the learners' states, leaves with a leading run axis [R, ...].
+      keys: typed PRNG keys [R, N], one per episode: each is split into a reset key and
+        the key from which ``step_keys`` draws the episode's step keys.
+      params: the env's params (shared by every episode).
+      max_steps: decisions per episode at most (static).
+      record: ``(action, reward, terminated, truncated, info) -> pytree`` of one
+        environment's step (static), e.g. the extrinsic reward and the success flag.
+      step_keys: ``(key, max_steps) -> keys[max_steps]`` (static).
+      chunk_steps: decisions per ``lax.scan`` chunk between the checks that every
+        episode has ended (static).
+
+    Returns:
+      ``(alive bool[R, N, max_steps], records)`` with record leaves [R, N, max_steps, ...];
+      ``alive`` is whether the episode was still running *before* that step. Records where
+      ``alive`` is False are the env's continued steps: mask them.
+    """
+    n_chunks = -(-max_steps // chunk_steps)
+    padded = n_chunks * chunk_steps
+    r, n = keys.shape
+
+    def reset_one(key):
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = env.reset(k_reset, params)
+        return obs, state, step_keys(k_steps, max_steps)
+
+    obs, state, all_keys = jax.vmap(jax.vmap(reset_one))(keys)  # all_keys [R, N, max_steps]
+
+    def env_step(key, state, action):
+        obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)
+        return obs, state, terminated | truncated, record(action, reward, terminated, truncated, info)
+
+    batched_step = jax.vmap(jax.vmap(env_step))
+
+    def one_step(carry, t):
+        obs, state, alive = carry
+        action = jax.vmap(lambda a, o: greedy_action(a, o.astype(jnp.float32)))(agent_states, obs)
+        k = all_keys[:, :, jnp.minimum(t, max_steps - 1)]
+        obs, state, done, rec = batched_step(k, state, action)
+        return (obs, state, alive & ~done & (t + 1 < max_steps)), (alive, rec)
+
+    example = jax.eval_shape(lambda c: one_step(c, jnp.zeros((), jnp.int32))[1], (obs, state, jnp.ones((r, n), bool)))
+    buffer = jax.tree.map(lambda s: jnp.zeros((padded,) + s.shape, s.dtype), example)
+
+    def cond(carry):
+        c, _, _, alive, _ = carry
+        return (c < n_chunks) & jnp.any(alive)
+
+    def body(carry):
+        c, obs, state, alive, buffer = carry
+        t0 = c * chunk_steps
+        (obs, state, alive), recs = jax.lax.scan(one_step, (obs, state, alive), t0 + jnp.arange(chunk_steps))
+        buffer = jax.tree.map(lambda b, x: jax.lax.dynamic_update_slice_in_dim(b, x, t0, 0), buffer, recs)
+        return c + 1, obs, state, alive, buffer
+
+    init = (jnp.zeros((), jnp.int32), obs, state, jnp.ones((r, n), bool), buffer)
+    *_, buffer = jax.lax.while_loop(cond, body, init)
+    # Time-major [T, R, N, ...] -> [R, N, T, ...]; steps never run keep alive = False.
+    alive, records = jax.tree.map(lambda b: jnp.moveaxis(b[:max_steps], 0, 2), buffer)
+    return alive, records

@@ -1,0 +1,328 @@
+"""A training experiment on the lidar world: configs, workdir, logs, checkpoints, resume.
+
+:func:`run_experiment` is what ``python -m experiments.train`` calls. It builds the fused
+:class:`~activeslam.agents.trainer.Trainer` from an :class:`ExperimentConfig`, runs it in
+chunks and, in the workdir, writes:
+
+* ``config.json``: the resolved configuration (checked on ``resume``);
+* ``episodes.csv``: one row per training episode and run;
+* ``chunks.csv``: one row per chunk (episodes, mean return, greedy success rate, env-steps/s);
+* ``tb/events.out.tfevents.*``: the same as TensorBoard scalars;
+* ``checkpoints/<step>/``: orbax checkpoints of the *whole* carry (parameters, target,
+  optimiser, replay, env states, keys, counters), every ``checkpoint_every`` episodes,
+  written to a temporary directory and renamed (atomic);
+* ``summary.json`` and ``summary.md``: the final greedy evaluation, per run and over seeds;
+* ``steps/chunk_<n>.npz`` (with the SLAM in training: ``--reward aug`` or
+  ``--log-uncertainty``): D-opt and entropy of the filter's Σ at every training step
+  (:func:`load_step_logs` reads them back per episode).
+
+Training uses the world without coverage tracking (10× cheaper per step); the greedy
+evaluations, which measure success (coverage > 95 %), run with it.
+
+Example::
+
+    cfg = ExperimentConfig(agent="d3qn", map="env1", episodes=500, seeds=5)
+    summary = run_experiment(cfg, "runs/d3qn")
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from activeslam.agents.dqn import DQN, dqn_config
+from activeslam.agents.qlearning import QLearning, QLearningConfig
+from activeslam.agents.trainer import Trainer, TrainConfig, episodes_from_logs
+from activeslam.policies.heuristic import reactive_action
+from activeslam.runs.checkpoints import checkpoint_manager, restore_runs, save_runs
+from activeslam.runs.config import SCALED, STEP_INFO, ConfigError, ExperimentConfig, has_checkpoint, load_config
+from activeslam.runs.logs import (
+    CHUNK_FIELDS,
+    EPISODE_FIELDS,
+    append_csv,
+    atomic_write,
+    tensorboard_scalars,
+    truncate_csv,
+    truncate_step_logs,
+    write_step_log,
+)
+from activeslam.runs.tensorboard import EventWriter
+from activeslam.task.env import ActiveSLAMEnv, TaskConfig
+
+# ---------------------------------------------------------------------------- building
+def build_envs(config: ExperimentConfig) -> tuple[ActiveSLAMEnv, Any, ActiveSLAMEnv, Any]:
+    """(training env, its params, evaluation env, its params) of a config, ``--set`` applied.
+
+    Training runs without coverage tracking (10x cheaper per step) and with the filter only
+    where the reward or ``--log-uncertainty`` needs it; the greedy evaluations, which
+    measure success (coverage > 95 %), track coverage and run no filter.
+    """
+    cfg = config.resolved()
+    static, values = cfg.env_settings()
+    static = {k: v for k, v in static.items() if k != "coverage"}
+    try:
+        if cfg.reward == "aug":  # R_aug (Eq. 12) is the SLAM env's own reward; R_F is logged beside it
+            env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": True}), reward="aug",
+                                criterion=cfg.criterion)
+            params = env.make_params(cfg.map, **{"eta": cfg.eta, **values})
+        else:  # R_F; with --log-uncertainty the filter runs alongside to record its uncertainty
+            env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": cfg.log_uncertainty}))
+            params = env.make_params(cfg.map, **values)
+        eval_env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": True}))
+        eval_params = eval_env.make_params(cfg.map, **values)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"--set: {err}") from None
+    return env, params, eval_env, eval_params
+
+
+def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, list[tuple[str, int]]]:
+    """The trainer, the runs' keys and hyper-parameters, and each run's ``(agent, seed)``."""
+    cfg = config.resolved()
+    env, params, eval_env, eval_params = build_envs(cfg)
+    scaled = cfg.preset == "scaled"
+    train_cfg = TrainConfig(
+        episodes=cfg.episodes,
+        num_envs=cfg.num_envs,
+        chunk_steps=cfg.chunk_steps,
+        exploration_episodes=max(1.0, cfg.episodes / 10) if scaled else 50,
+        # Training on from a trained run: its exploration is over, ε stays at its final value.
+        epsilon_start=TrainConfig.epsilon_end if cfg.init_from else TrainConfig.epsilon_start,
+        eval_episodes=cfg.eval_episodes,
+        eval_steps=int(params.max_steps),
+    )
+    record_info = (lambda info: {k: info.criteria[k] for k in STEP_INFO}) if cfg.uses_slam else None
+    labels = [(a, cfg.seed + s) for a in cfg.agents for s in range(cfg.seeds)]
+    keys = jnp.stack([jax.random.key(seed) for _, seed in labels])
+    init_policy = None
+    if cfg.agents == ("qlearning",):
+        agent = QLearning(QLearningConfig(), env.num_actions, env.config.n_beams)
+        hypers = None
+    else:
+        # Training on (--init-from) keeps the source's initialisation setting, so its loss (the
+        # margin term on the heuristic's demonstrations) goes on; nothing is pre-trained again.
+        source_init = load_config(cfg.init_from).resolved().init if cfg.init_from else None
+        overrides = dict(init=cfg.init or source_init or "random", loss=cfg.loss, updates_per_step=cfg.updates_per_step)
+        if scaled:
+            overrides.update({k: SCALED[k] for k in ("buffer_size", "batch_size", "learning_starts", "target_update_period")})
+        configs = {a: dqn_config(a, **overrides) for a in cfg.agents}
+        agent = DQN(configs[cfg.agents[0]], env.num_actions, input_scale=1.0 / float(params.lidar_max_range),
+                    name=cfg.agent)
+        hypers = [agent.hyper(configs[a]) for a, _ in labels]
+        if cfg.init == "heuristic" and not cfg.init_from:
+            init_policy = reactive_action
+    trainer = Trainer(env, params, agent, train_cfg, eval_env=eval_env, eval_params=eval_params,
+                      record_info=record_info, init_policy=init_policy)
+    return trainer, keys, hypers, labels
+
+
+# ---------------------------------------------------------------------------- workdirs
+def check_workdir(config: ExperimentConfig, workdir: str, resume: bool) -> None:
+    """Raise :class:`ConfigError` if ``workdir`` cannot take this run (before writing anything)."""
+    if resume:
+        path = os.path.join(workdir, "config.json")
+        if not os.path.exists(path) or not has_checkpoint(workdir):
+            raise ConfigError(f"--resume: {workdir} holds no checkpointed run to resume")
+        with open(path) as f:
+            stored = json.load(f)
+        mine = config.resolved().to_json()
+        diff = [k for k in mine if stored.get(k) != mine[k]]
+        if diff:
+            k = diff[0]
+            raise ConfigError(f"--resume: --{k.replace('_', '-')}={mine[k]!r} differs from the run in {workdir} ({stored.get(k)!r})")
+    elif os.path.exists(os.path.join(workdir, "config.json")):
+        raise ConfigError(f"--workdir {workdir} already holds a run; pass --resume to continue it or choose another")
+
+
+def restore_experiment(workdir: str) -> tuple[Trainer, Any, list[tuple[str, int]]]:
+    """The trainer and the latest checkpointed runs of a workdir (to train on from them)."""
+    config = load_config(workdir)
+    trainer, _, hypers, labels = build(config)
+    runs, _ = restore_runs(checkpoint_manager(workdir), trainer.abstract_runs(len(labels), hypers))
+    return trainer, runs, labels
+
+
+# ---------------------------------------------------------------------------- running
+def run_experiment(
+    config: ExperimentConfig,
+    workdir: str,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after_chunks: int | None = None,
+    print_fn: Callable[[str], None] = print,
+) -> dict:
+    """Train, log, checkpoint and evaluate; returns the summary (also written to the workdir)
+    plus ``"state"``, the final :class:`~activeslam.agents.trainer.RunState` of every run.
+
+    ``stop_after_chunks`` ends the call after that many chunks of this call (a stand-in for
+    a killed run, for tests); ``resume`` continues from the latest checkpoint, and ends with
+    exactly the state an uninterrupted run would have.
+    """
+    config.validate()
+    cfg = config.resolved()
+    check_workdir(config, workdir, resume)
+    trainer, keys, hypers, labels = build(cfg)
+    os.makedirs(workdir, exist_ok=True)
+    episodes_csv = os.path.join(workdir, "episodes.csv")
+    chunks_csv = os.path.join(workdir, "chunks.csv")
+    manager = checkpoint_manager(workdir)
+    t_start = time.time()
+    if resume:
+        runs, meta = restore_runs(manager, trainer.abstract_runs(len(labels), hypers))
+        for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
+            truncate_csv(path, fields, meta["chunk"])
+        truncate_step_logs(workdir, meta["chunk"])
+        print_fn(f"resumed {workdir} at chunk {meta['chunk']} (episodes {np.asarray(runs.episodes).tolist()})")
+    else:
+        atomic_write(os.path.join(workdir, "config.json"), json.dumps(cfg.to_json(), indent=2) + "\n")
+        for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
+            truncate_csv(path, fields, -1)
+        sources = restore_experiment(cfg.init_from)[1].agent if cfg.init_from else None
+        runs, pre = trainer.init(keys, hypers, sources)
+        meta = {"chunk": 0, "step": 0, "wall_s": 0.0, "pretrain": {k: np.asarray(v).tolist() for k, v in pre.items()}}
+        if pre:
+            agree = np.asarray(pre["pretrain_agreement"])
+            print_fn(f"heuristic initialisation: greedy action = heuristic's on {100 * agree.mean():.1f} % of its states")
+    tb = EventWriter(os.path.join(workdir, "tb"), resume_step=meta["step"] if resume else None)
+    chunk, step, wall_before = meta["chunk"], meta["step"], meta["wall_s"]
+    target = cfg.episodes
+    eval_key = jax.random.key(cfg.seed + 1_000_003)
+    last_saved = np.asarray(runs.episodes).min() // cfg.checkpoint_every
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=target * len(labels), initial=int(np.minimum(np.asarray(runs.episodes), target).sum()),
+                   unit="ep", desc=f"{cfg.agent} {os.path.basename(str(cfg.map))}", dynamic_ncols=True)
+    chunks_this_call = 0
+    try:
+        while not trainer.done(runs):
+            t0 = time.time()
+            env_steps_before = np.asarray(runs.env_steps)
+            runs, logs = trainer.run_chunk(runs)
+            jax.block_until_ready(runs)
+            dt_train = time.time() - t0
+            episodes = episodes_from_logs(logs, env_steps_before, cfg.num_envs, step)
+            chunk += 1
+            step += cfg.chunk_steps
+            row = _chunk_row(chunk, step, logs, runs, episodes, env_steps_before, dt_train)
+            if cfg.eval_every and chunk % cfg.eval_every == 0:
+                ev = trainer.evaluate(runs, jax.random.fold_in(eval_key, chunk), episodes=1)
+                row["eval_success_rate"] = float(ev["success"].mean())
+                row["eval_return"] = float(ev["return"].mean())
+            row["wall_s"] = wall_before + time.time() - t_start
+            append_csv(episodes_csv, EPISODE_FIELDS, _episode_rows(chunk, episodes, runs, labels, target))
+            if logs.info:
+                write_step_log(workdir, chunk, logs)
+            append_csv(chunks_csv, CHUNK_FIELDS, [row])
+            tensorboard_scalars(tb, row, episodes)
+            if bar is not None:
+                bar.update(int(np.minimum(np.asarray(runs.episodes), target).sum()) - bar.n)
+                bar.set_postfix_str(_postfix(row), refresh=True)
+            done = trainer.done(runs)
+            now_saved = np.asarray(runs.episodes).min() // cfg.checkpoint_every
+            if done or now_saved > last_saved:
+                meta = dict(meta, chunk=chunk, step=step, wall_s=row["wall_s"])
+                save_runs(manager, chunk, runs, meta)
+                tb.flush()
+                last_saved = now_saved
+            chunks_this_call += 1
+            if stop_after_chunks is not None and chunks_this_call >= stop_after_chunks and not done:
+                return {"stopped_at_chunk": chunk, "state": runs}
+    finally:
+        if bar is not None:
+            bar.close()
+        tb.close()
+    summary = _final_summary(trainer, runs, labels, cfg, eval_key, wall_before + time.time() - t_start)
+    atomic_write(os.path.join(workdir, "summary.json"), json.dumps(summary, indent=2) + "\n")
+    table = format_summary(summary)
+    atomic_write(os.path.join(workdir, "summary.md"), table + "\n")
+    print_fn(table)
+    return dict(summary, state=runs)
+
+
+def _chunk_row(chunk, step, logs, runs, episodes, env_steps_before, dt) -> dict:
+    returns = np.concatenate([e["return"] for e in episodes])
+    collisions = np.concatenate([e["terminated"] for e in episodes])
+    updated = np.asarray(logs.updated)
+    n_upd = int(updated.sum())
+    steps_done = int((np.asarray(runs.env_steps) - env_steps_before).sum())
+    return {
+        "chunk": chunk,
+        "step": step,
+        "episodes": int(np.asarray(runs.episodes).sum()),
+        "mean_return": float(returns.mean()) if returns.size else "",
+        "collision_rate": float(collisions.mean()) if collisions.size else "",
+        "eval_success_rate": "",
+        "eval_return": "",
+        "env_steps": int(np.asarray(runs.env_steps).sum()),
+        "env_steps_per_s": steps_done / dt,
+        "updates": n_upd,
+        "loss": float((np.asarray(logs.loss) * updated).sum() / n_upd) if n_upd else "",
+        "q": float((np.asarray(logs.q) * updated).sum() / n_upd) if n_upd else "",
+        "epsilon": float(np.asarray(logs.epsilon)[:, -1].mean()),
+    }
+
+
+def _episode_rows(chunk, episodes, runs, labels, target) -> list[dict]:
+    rows = []
+    done_after = np.asarray(runs.episodes)
+    for r, e in enumerate(episodes):
+        n = len(e["return"])
+        first = int(done_after[r]) - n
+        for i in range(n):
+            rows.append({
+                "chunk": chunk, "run": r, "agent": labels[r][0], "seed": labels[r][1], "episode": first + i + 1,
+                "step": int(e["step"][i]), "env_steps": int(e["env_steps"][i]), "return": float(e["return"][i]),
+                "learn_return": float(e["learn_return"][i]), "length": int(e["length"][i]),
+                "collision": int(e["terminated"][i]), "epsilon": float(e["epsilon"][i]),
+            })
+    return rows
+
+
+def _postfix(row: dict) -> str:
+    parts = [f"ret {row['mean_return']:.1f}" if row["mean_return"] != "" else "ret -"]
+    if row["eval_success_rate"] != "":
+        parts.append(f"success {100 * row['eval_success_rate']:.0f}%")
+    parts.append(f"{row['env_steps_per_s']:,.0f} env-steps/s")
+    return ", ".join(parts)
+
+
+def _final_summary(trainer, runs, labels, cfg, eval_key, wall_s) -> dict:
+    ev = trainer.evaluate(runs, jax.random.fold_in(eval_key, 0))
+    per_run = []
+    for r, (agent, seed) in enumerate(labels):
+        per_run.append({
+            "agent": agent, "seed": seed,
+            "success_rate": float(ev["success"][r].mean()), "return": float(ev["return"][r].mean()),
+            "steps": float(ev["length"][r].mean()), "collision_rate": float(ev["collision"][r].mean()),
+            "train_episodes": int(np.asarray(runs.episodes)[r]), "env_steps": int(np.asarray(runs.env_steps)[r]),
+        })
+    return {"map": cfg.map, "episodes": cfg.episodes, "eval_episodes": cfg.eval_episodes, "wall_s": wall_s,
+            "runs": per_run}
+
+
+def format_summary(summary: dict) -> str:
+    """A Markdown table: one row per run, then mean (std) per agent over its seeds (Table 3 style)."""
+    head = "| agent | seed | SR % | steps | R (extrinsic) | collisions % | train episodes | env steps |"
+    lines = [f"Greedy evaluation in {summary['map']}: {summary['eval_episodes']} episodes per run "
+             f"after {summary['episodes']} training episodes ({summary['wall_s']:.0f} s)", "", head,
+             "|" + "---|" * 8]
+    for r in summary["runs"]:
+        lines.append(f"| {r['agent']} | {r['seed']} | {100 * r['success_rate']:.0f} | {r['steps']:.0f} | "
+                     f"{r['return']:.1f} | {100 * r['collision_rate']:.0f} | {r['train_episodes']} | {r['env_steps']} |")
+    for agent in dict.fromkeys(r["agent"] for r in summary["runs"]):
+        rs = [r for r in summary["runs"] if r["agent"] == agent]
+        m = lambda k, s=1.0: (np.mean([s * r[k] for r in rs]), np.std([s * r[k] for r in rs]))  # noqa: E731
+        sr, st, ret, col = m("success_rate", 100), m("steps"), m("return"), m("collision_rate", 100)
+        solved = sum(r["success_rate"] == 1.0 for r in rs)
+        lines.append(f"| **{agent}** | mean ({len(rs)}) | {sr[0]:.1f} ({sr[1]:.1f}) | {st[0]:.0f} ({st[1]:.0f}) | "
+                     f"{ret[0]:.1f} ({ret[1]:.1f}) | {col[0]:.0f} | | |")
+        lines.append(f"| | 100 % success | {solved} of {len(rs)} seeds | | | | | |")
+    return "\n".join(lines)
