@@ -14,7 +14,8 @@ import os
 import sys
 import time
 
-from activeslam.runs.config import defaults
+from activeslam.runs.config import CRITERIA, defaults
+from activeslam.task.rewards import ETA, ETA_QLEARNING
 
 DEFAULTS = defaults()
 SET_HELP = ("set any world, reward, filter or task-shape parameter, repeatable: env.FIELD=V (world and reward "
@@ -35,10 +36,10 @@ def parser() -> argparse.ArgumentParser:
       f"dqn,ddqn (default {DEFAULTS['agent']})")
     a("--reward", default=None, help=f"extrinsic (R_F, Eq. 11) | aug (R_aug, Eq. 12: R_F + tanh(eta / f(Sigma)), Sigma "
       f"from the particle filter run in every env; R_F is logged beside it) (default {DEFAULTS['reward']})")
-    a("--criterion", default=None, help="uncertainty criterion f of R_aug: d | a | t | e | entropy "
+    a("--criterion", default=None, help=f"uncertainty criterion f of R_aug (Eq. 1-5): {' | '.join(CRITERIA)} "
       "(only with --reward aug; default d, entropy for qlearning)")
-    a("--eta", type=float, default=None, help="eta of R_aug (only with --reward aug; default 0.01, 1 for qlearning "
-      "as in the paper's Sec. 4.1)")
+    a("--eta", type=float, default=None, help=f"eta of R_aug (only with --reward aug; default {ETA:g}, {ETA_QLEARNING:g} "
+      "for qlearning as in the paper's Sec. 4.1)")
     a("--map", default=None, help=f"built-in map name (env1, env2, env3, round) or a map file path "
       f"(ROS YAML, PNG, JSON) (default {DEFAULTS['map']})")
     a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")

@@ -138,7 +138,9 @@ class Trainer:
         auto-resetting (the trainer wraps it: :func:`activeslam.autoreset.auto_reset`). Where
         its step info has ``extrinsic_reward`` and ``success`` fields, the logged return and
         success read them.
-      env_params: its params (shared by all runs).
+      env_params: its params, shared by all runs; with ``run_params=True`` a batch with a
+        leading run axis, run ``r`` stepping ``env_params[r]`` (a sweep over η, the lidar noise,
+        a map per run: the runs of one program may differ in any params leaf).
       agent: an :class:`~activeslam.agents.types.Agent`.
       config: :class:`TrainConfig`.
       eval_env, eval_params: what :meth:`evaluate` runs greedily (default: ``env``); e.g. the
@@ -148,6 +150,8 @@ class Trainer:
         analyses of training.
       init_policy: ``obs -> i32[] action``: pre-train the agent on it (``agent.pretrain``).
       devices: devices to shard over (default: all).
+      run_params: whether ``env_params`` carries a leading run axis (see ``env_params``); the
+        greedy evaluations use ``eval_params`` (shared) either way.
     """
 
     def __init__(
@@ -162,13 +166,17 @@ class Trainer:
         record_info: Callable[[Any], dict] | None = None,
         init_policy: Callable[[jnp.ndarray], jnp.ndarray] | None = None,
         devices: list | None = None,
+        run_params: bool = False,
     ):
         self.env = env
         self.train_env = auto_reset(env)
         self.env_params = env_params
+        self.run_params = run_params
         self.agent = agent
         self.config = config
         self.eval_env = eval_env if eval_env is not None else env
+        if eval_params is None and run_params:
+            raise ValueError("run_params=True needs eval_params (the shared params of the greedy evaluations)")
         self.eval_params = eval_params if eval_params is not None else env_params
         self.record_info = record_info
         self.init_policy = init_policy
@@ -179,18 +187,19 @@ class Trainer:
         self._init_fn = None
 
     # ------------------------------------------------------------------ init
-    def _init_run(self, key: jax.Array, hyper: Any, source: Any = None):
+    def _init_run(self, key: jax.Array, hyper: Any, params: Any = None, source: Any = None):
         cfg = self.config
+        params = self.env_params if params is None else params
         k_agent, k_pre, k_reset, k_run = jax.random.split(key, 4)
         obs, env_state = jax.vmap(self.train_env.reset, in_axes=(0, None))(
-            jax.random.split(k_reset, cfg.num_envs), self.env_params
+            jax.random.split(k_reset, cfg.num_envs), params
         )
         agent_state = self.agent.init(k_agent, obs[0], hyper)
         metrics = {}
         if source is not None:
             agent_state = self.agent.transfer(agent_state, source)
         elif self.init_policy is not None:
-            agent_state, metrics = self.agent.pretrain(agent_state, k_pre, self.env, self.env_params, self.init_policy)
+            agent_state, metrics = self.agent.pretrain(agent_state, k_pre, self.env, params, self.init_policy)
         e = cfg.num_envs
         run = RunState(
             agent=agent_state,
@@ -222,21 +231,34 @@ class Trainer:
         instead of a fresh or pre-trained initialisation: training *on*, in another map or with
         another reward."""
         batch = self.stack_hypers(hypers, keys.shape[0])
+        params, axis = self._params_arg(keys.shape[0])
         if sources is not None:
             n = jax.tree.leaves(sources)[0].shape[0]
             if n != keys.shape[0]:
                 raise ValueError(f"{n} source learner states for {keys.shape[0]} runs")
-            runs, metrics = jax.jit(jax.vmap(self._init_run))(keys, batch, sources)
+            runs, metrics = jax.jit(jax.vmap(self._init_run, in_axes=(0, 0, axis, 0)))(keys, batch, params, sources)
             return self.shard(runs), metrics
         if self._init_fn is None:
-            self._init_fn = jax.jit(jax.vmap(self._init_run))
-        runs, metrics = self._init_fn(keys, batch)
+            self._init_fn = jax.jit(jax.vmap(self._init_run, in_axes=(0, 0, axis)))
+        runs, metrics = self._init_fn(keys, batch, params)
         return self.shard(runs), metrics
+
+    def _params_arg(self, n_runs: int) -> tuple[Any, int | None]:
+        """(params argument, its vmap axis): the per-run batch, or None (the shared params are
+        closed over, constants of the compiled program)."""
+        if not self.run_params:
+            return None, None
+        n = jax.tree.leaves(self.env_params)[0].shape[0]
+        if n != n_runs:
+            raise ValueError(f"env_params holds {n} runs' params for {n_runs} runs")
+        return self.env_params, 0
 
     def abstract_runs(self, n_runs: int, hypers: list | None = None) -> RunState:
         """Shapes, dtypes and shardings of ``n_runs`` runs, without computing them (for restore)."""
         keys = jax.random.split(jax.random.key(0), n_runs)
-        shapes, _ = jax.eval_shape(jax.vmap(self._init_run), keys, self.stack_hypers(hypers, n_runs))
+        params, axis = self._params_arg(n_runs)
+        shapes, _ = jax.eval_shape(jax.vmap(self._init_run, in_axes=(0, 0, axis)), keys, self.stack_hypers(hypers, n_runs),
+                                   params)
         shardings = self.shardings(shapes)
         return jax.tree.map(lambda s, sh: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sh), shapes, shardings)
 
@@ -264,15 +286,16 @@ class Trainer:
         return jax.device_put(runs, self.shardings(runs))
 
     # ------------------------------------------------------------------ one step
-    def _step(self, run: RunState, _) -> tuple[RunState, StepLog]:
+    def _step(self, run: RunState, params: Any) -> tuple[RunState, StepLog]:
         cfg = self.config
+        params = self.env_params if params is None else params
         e = cfg.num_envs
         active = run.episodes < cfg.episodes
         key, k_act, k_env, k_learn = jax.random.split(jax.random.wrap_key_data(run.key), 4)
         epsilon = linear_epsilon(run.episodes, cfg.epsilon_start, cfg.epsilon_end, cfg.exploration_episodes)
         action = self.agent.act(run.agent, run.obs, k_act, epsilon)
         obs, env_state, reward, terminated, truncated, info = jax.vmap(self.train_env.step, in_axes=(0, 0, 0, None))(
-            jax.random.split(k_env, e), run.env_state, action, self.env_params
+            jax.random.split(k_env, e), run.env_state, action, params
         )
         learn_reward = reward.astype(jnp.float32)
         reward = _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32)
@@ -322,18 +345,25 @@ class Trainer:
         )
         return new, log
 
-    def _chunk(self, run: RunState, steps: int) -> tuple[RunState, StepLog]:
-        return jax.lax.scan(self._step, run, None, length=steps)
+    def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
+        return jax.lax.scan(lambda r, _: self._step(r, params), run, None, length=steps)
 
     def run_chunk(self, runs: RunState, steps: int | None = None) -> tuple[RunState, StepLog]:
         """Advance every run by ``steps`` (default ``chunk_steps``) env steps; logs are [R, T, ...]."""
         steps = steps or self.config.chunk_steps
+        params, axis = self._params_arg(runs.episodes.shape[0])
         if steps not in self._chunk_fns:
             shardings = self.shardings(runs)
-            self._chunk_fns[steps] = jax.jit(
-                jax.vmap(lambda r: self._chunk(r, steps)), in_shardings=(shardings,), out_shardings=(shardings, None)
-            )
-        return self._chunk_fns[steps](runs)
+            if axis is None:
+                fn = jax.vmap(lambda r: self._chunk(r, None, steps))
+                self._chunk_fns[steps] = jax.jit(fn, in_shardings=(shardings,), out_shardings=(shardings, None))
+            else:
+                by_run = jax.tree.map(lambda _: shardings.episodes, params)
+                fn = jax.vmap(lambda r, p: self._chunk(r, p, steps))
+                self._chunk_fns[steps] = jax.jit(fn, in_shardings=(shardings, by_run), out_shardings=(shardings, None))
+        if axis is None:
+            return self._chunk_fns[steps](runs)
+        return self._chunk_fns[steps](runs, params)
 
     def done(self, runs: RunState) -> bool:
         return bool(np.all(np.asarray(runs.episodes) >= self.config.episodes))

@@ -74,7 +74,7 @@ def benchmark_slam(
                 actions = jax.vmap(reactive_action)(obs)
                 obs, states, info = env_step(jax.random.split(k_env, n), states, actions, env_params)
                 filters, slam_info = slam_step(jax.random.split(k_slam, n), filters, info.odom_delta, obs, angles, params, config)
-                return (obs, states, filters, acc + slam_info["d_opt"].sum()), None
+                return (obs, states, filters, acc + slam_info.criteria["d_opt"].sum()), None
 
             (obs, states, filters, acc), _ = jax.lax.scan(body, (obs, states, filters, jnp.zeros(())), jax.random.split(key, steps))
             return obs, states, filters, acc

@@ -107,7 +107,7 @@ def raycast_accuracy(n_poses: int = 300, seed: int = 3) -> list[dict]:
     from activeslam.world.raycast import beam_directions, cast_scan
     from activeslam.world.sensors import beam_angles
 
-    beams = np.asarray(beam_angles(100), np.float64)
+    beams = beam_angles(100, xp=np)
     cos, sin = beam_directions(100, math.pi)
     rows = []
     for name in BUILTIN_NAMES:

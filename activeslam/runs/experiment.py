@@ -54,6 +54,7 @@ from activeslam.runs.logs import (
 )
 from activeslam.runs.tensorboard import EventWriter
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
+from activeslam.world.env import EnvParams
 
 # ---------------------------------------------------------------------------- building
 def build_envs(config: ExperimentConfig) -> tuple[ActiveSLAMEnv, Any, ActiveSLAMEnv, Any]:
@@ -81,10 +82,37 @@ def build_envs(config: ExperimentConfig) -> tuple[ActiveSLAMEnv, Any, ActiveSLAM
     return env, params, eval_env, eval_params
 
 
+def build_agent(config: ExperimentConfig) -> tuple[Any, list | None, list[tuple[str, int]], Any]:
+    """The learner, the runs' hyper-parameters, each run's ``(agent, seed)`` and the
+    pre-training policy (or None), from the config alone (no environment is built)."""
+    cfg = config.resolved()
+    static, values = cfg.env_settings()
+    n_beams = TaskConfig(**static).n_beams
+    # The network sees ranges / lidar_max_range: the float32 params value, as the env holds it.
+    max_range = float(np.float32(values.get("lidar_max_range", EnvParams.__dataclass_fields__["lidar_max_range"].default)))
+    labels = [(a, cfg.seed + s) for a in cfg.agents for s in range(cfg.seeds)]
+    init_policy = None
+    if cfg.agents == ("qlearning",):
+        return QLearning(QLearningConfig(), ActiveSLAMEnv.num_actions, n_beams), None, labels, None
+    # Training on (--init-from) keeps the source's initialisation setting, so its loss (the
+    # margin term on the heuristic's demonstrations) goes on; nothing is pre-trained again.
+    source_init = load_config(cfg.init_from).resolved().init if cfg.init_from else None
+    overrides = dict(init=cfg.init or source_init or "random", loss=cfg.loss, updates_per_step=cfg.updates_per_step)
+    if cfg.preset == "scaled":
+        overrides.update({k: SCALED[k] for k in ("buffer_size", "batch_size", "learning_starts", "target_update_period")})
+    configs = {a: dqn_config(a, **overrides) for a in cfg.agents}
+    agent = DQN(configs[cfg.agents[0]], ActiveSLAMEnv.num_actions, input_scale=1.0 / max_range, name=cfg.agent)
+    hypers = [agent.hyper(configs[a]) for a, _ in labels]
+    if cfg.init == "heuristic" and not cfg.init_from:
+        init_policy = reactive_action
+    return agent, hypers, labels, init_policy
+
+
 def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, list[tuple[str, int]]]:
     """The trainer, the runs' keys and hyper-parameters, and each run's ``(agent, seed)``."""
     cfg = config.resolved()
     env, params, eval_env, eval_params = build_envs(cfg)
+    agent, hypers, labels, init_policy = build_agent(cfg)
     scaled = cfg.preset == "scaled"
     train_cfg = TrainConfig(
         episodes=cfg.episodes,
@@ -97,25 +125,7 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
         eval_steps=int(params.max_steps),
     )
     record_info = (lambda info: {k: info.criteria[k] for k in STEP_INFO}) if cfg.uses_slam else None
-    labels = [(a, cfg.seed + s) for a in cfg.agents for s in range(cfg.seeds)]
     keys = jnp.stack([jax.random.key(seed) for _, seed in labels])
-    init_policy = None
-    if cfg.agents == ("qlearning",):
-        agent = QLearning(QLearningConfig(), env.num_actions, env.config.n_beams)
-        hypers = None
-    else:
-        # Training on (--init-from) keeps the source's initialisation setting, so its loss (the
-        # margin term on the heuristic's demonstrations) goes on; nothing is pre-trained again.
-        source_init = load_config(cfg.init_from).resolved().init if cfg.init_from else None
-        overrides = dict(init=cfg.init or source_init or "random", loss=cfg.loss, updates_per_step=cfg.updates_per_step)
-        if scaled:
-            overrides.update({k: SCALED[k] for k in ("buffer_size", "batch_size", "learning_starts", "target_update_period")})
-        configs = {a: dqn_config(a, **overrides) for a in cfg.agents}
-        agent = DQN(configs[cfg.agents[0]], env.num_actions, input_scale=1.0 / float(params.lidar_max_range),
-                    name=cfg.agent)
-        hypers = [agent.hyper(configs[a]) for a, _ in labels]
-        if cfg.init == "heuristic" and not cfg.init_from:
-            init_policy = reactive_action
     trainer = Trainer(env, params, agent, train_cfg, eval_env=eval_env, eval_params=eval_params,
                       record_info=record_info, init_policy=init_policy)
     return trainer, keys, hypers, labels
@@ -134,7 +144,8 @@ def check_workdir(config: ExperimentConfig, workdir: str, resume: bool) -> None:
         diff = [k for k in mine if stored.get(k) != mine[k]]
         if diff:
             k = diff[0]
-            raise ConfigError(f"--resume: --{k.replace('_', '-')}={mine[k]!r} differs from the run in {workdir} ({stored.get(k)!r})")
+            flag = "--set" if k == "overrides" else f"--{k.replace('_', '-')}"
+            raise ConfigError(f"--resume: {flag}={mine[k]!r} differs from the run in {workdir} ({stored.get(k)!r})")
     elif os.path.exists(os.path.join(workdir, "config.json")):
         raise ConfigError(f"--workdir {workdir} already holds a run; pass --resume to continue it or choose another")
 

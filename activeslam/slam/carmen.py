@@ -22,6 +22,8 @@ from typing import Iterable
 
 import numpy as np
 
+from activeslam.world.sensors import beam_angles as lidar_beam_angles
+
 
 class CarmenError(ValueError):
     """A CARMEN log that cannot be read; the message names the file and line."""
@@ -71,13 +73,11 @@ class CarmenLog:
             return ((np.arange(self.n_beams) - (self.n_beams - 1) / 2) * step).astype(np.float32)
         if fov is None:
             fov = math.radians(float(self.params.get("laser_front_laser_fov", 180.0)))
-        return beam_angles(self.n_beams, fov)
-
-
-def beam_angles(n_beams: int, fov: float = math.pi) -> np.ndarray:
-    """f32[n_beams] angles (rad) of ``n_beams`` evenly spread beams (see ``CarmenLog``)."""
-    step = fov / (n_beams - 1) if n_beams % 2 else fov / n_beams
-    return ((np.arange(n_beams) - (n_beams - 1) / 2) * step).astype(np.float32)
+        if self.n_beams % 2:  # both ends included: the simulated lidar's layout
+            return lidar_beam_angles(self.n_beams, fov, xp=np).astype(np.float32)
+        # CARMEN's even counts: n beams of fov / n each, centred in the field of view.
+        step = fov / self.n_beams
+        return ((np.arange(self.n_beams) - (self.n_beams - 1) / 2) * step).astype(np.float32)
 
 
 def _open(path: Path):

@@ -30,7 +30,7 @@ Example::
     config, params = SLAMConfig(map_shape=(240, 240)), SLAMParams()
     state = reset_filter(key, config, params, pose0, origin, ranges0, beam_angles)
     state, info = filter_step(key, state, odom_delta, ranges, beam_angles, params, config)
-    info["mu"], info["sigma"], info["n_eff"], info["resampled"]
+    info.mu, info.sigma, info.n_eff, info.resampled, info.criteria["d_opt"]
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from activeslam import uncertainty
 from activeslam.se2 import wrap_angle
 from activeslam.slam import grid, scan_matcher
 from activeslam.slam.motion import draw_from_motion
-from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
+from activeslam.slam.types import FilterInfo, FilterState, SLAMConfig, SLAMParams
 
 # ----------------------------------------------------------------------------- weights
 
@@ -318,28 +318,21 @@ def filter_step(
     beam_angles: jnp.ndarray,
     params: SLAMParams,
     config: SLAMConfig,
-) -> tuple[FilterState, dict[str, jnp.ndarray]]:
+) -> tuple[FilterState, FilterInfo]:
     """Process one odometry increment and one scan (see the module docstring).
 
     Args:
       key: PRNG key.
       state: the filter.
       odom_delta: f32[3] odometry increment (dx, dy, dθ) in the previous odometry pose's
-        frame (the environment's ``info["odom_delta"]``).
+        frame (the world's ``WorldInfo.odom_delta``).
       ranges: f32[n_beams] readings (m); ``>= params.max_range`` means no return.
       beam_angles: f32[n_beams] beam angles relative to the heading (rad).
       params, config: see ``types.py`` (``config`` is static under jit).
     Returns:
-      (state, info) with info:
-        mu f32[3], sigma f32[3, 3]: posterior mean and covariance after resampling (Eq. 13-14);
-        n_eff f32[]: N_eff of the weights before resampling;
-        resampled bool[]: whether this step resampled (a loop closure of Fig. 7);
-        weights f32[P]: normalised weights after this step (uniform after resampling);
-        particles f32[P, 3]: the particle poses after resampling;
-        score f32[P], likelihood f32[P]: each particle's matcher score and log-likelihood;
-        matched bool[P]: whether the matched pose was kept (score > min_score);
-        evaluations i32[P]: poses scored by the matcher;
-        t_opt, a_opt, d_opt, e_opt, entropy f32[]: criteria of sigma (Eq. 1-5).
+      (state, info): the new filter and a :class:`~activeslam.slam.types.FilterInfo` (the
+      posterior μ and Σ after resampling, N_eff, the resampling flag, the weights, particles,
+      matcher scores and every criterion of Σ).
     """
     p = config.n_particles
     k_motion, k_resample, k_map = jax.random.split(key, 3)
@@ -399,19 +392,19 @@ def filter_step(
         step=state.step + 1,
         n_resamples=state.n_resamples + resampled.astype(jnp.int32),
     )
-    info = {
-        "mu": mu,
-        "sigma": sigma,
-        "n_eff": n_eff,
-        "resampled": resampled,
-        "weights": weights,
-        "particles": poses,
-        "score": score[src],
-        "likelihood": loglik[src],
-        "matched": matched[src],
-        "evaluations": evaluations[src],
-        **uncertainty.all_criteria(sigma),
-    }
+    info = FilterInfo(
+        mu=mu,
+        sigma=sigma,
+        n_eff=n_eff,
+        resampled=resampled,
+        weights=weights,
+        particles=poses,
+        score=score[src],
+        likelihood=loglik[src],
+        matched=matched[src],
+        evaluations=evaluations[src],
+        criteria=uncertainty.all_criteria(sigma),
+    )
     return new_state, info
 
 

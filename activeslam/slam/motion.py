@@ -2,7 +2,7 @@
 
 The odometry increment ``u = (dx, dy, dtheta)`` is expressed in the frame of the previous
 odometry pose (gmapping's ``absoluteDifference(pnew, pold)``; the environment's
-``info["odom_delta"]``). Each particle draws a noisy copy of it and composes it onto its
+``WorldInfo.odom_delta``). Each particle draws a noisy copy of it and composes it onto its
 own pose (``absoluteSum``)::
 
     sxy = 0.3 srr

@@ -94,7 +94,7 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
     def body(state, x):
         k, u, r = x
         state, info = filter_step(k, state, u, r, beam_angles, params, config)
-        return state, (info["mu"], info["sigma"], info["n_eff"], info["resampled"], info["d_opt"])
+        return state, (info.mu, info.sigma, info.n_eff, info.resampled, info.criteria["d_opt"])
 
     keys = jax.random.split(k_steps, increments.shape[0])
     return jax.lax.scan(body, state, (keys, increments, ranges[1:]))

@@ -129,3 +129,33 @@ class FilterState:
     origin: jnp.ndarray
     step: jnp.ndarray
     n_resamples: jnp.ndarray
+
+
+@struct.dataclass
+class FilterInfo:
+    """What one filter step reports (one filter; vmap adds leading axes).
+
+    Fields:
+      mu: f32[3], sigma: f32[3, 3] posterior mean and covariance (Eq. 13-14).
+      n_eff: f32[] N_eff of the weights before resampling.
+      resampled: bool[] whether this step resampled (a loop closure of the paper's Fig. 7).
+      weights: f32[P] normalised weights after this step (uniform after resampling).
+      particles: f32[P, 3] the particle poses after resampling.
+      score: f32[P], likelihood: f32[P] each particle's matcher score and log-likelihood.
+      matched: bool[P] whether the matched pose was kept (score > min_score).
+      evaluations: i32[P] poses scored by the matcher.
+      criteria: every criterion of ``sigma`` by its record key (``d_opt``, ``entropy``, ...:
+        :data:`activeslam.uncertainty.CRITERION_KEYS`), f32[] each.
+    """
+
+    mu: jnp.ndarray
+    sigma: jnp.ndarray
+    n_eff: jnp.ndarray
+    resampled: jnp.ndarray
+    weights: jnp.ndarray
+    particles: jnp.ndarray
+    score: jnp.ndarray
+    likelihood: jnp.ndarray
+    matched: jnp.ndarray
+    evaluations: jnp.ndarray
+    criteria: dict

@@ -36,7 +36,6 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from activeslam import uncertainty
 from activeslam.autoreset import AutoResetWrapper
 from activeslam.slam import host
 from activeslam.slam.filter import filter_step, reset_filter, reset_where
@@ -63,6 +62,13 @@ class TaskConfig(EnvConfig):
     slam_particles: int = 5
     slam_matcher_iters: int = 18
     slam_free_samples: int = 16
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.slam_particles < 1:
+            raise ValueError(f"slam_particles must be >= 1, got {self.slam_particles}")
+        if self.slam_matcher_iters < 0 or self.slam_free_samples < 0:
+            raise ValueError("slam_matcher_iters and slam_free_samples must be >= 0")
 
     def slam_config(self, map_shape: tuple[int, int]) -> SLAMConfig:
         """The filter's static config for a world map of ``map_shape`` cells."""
@@ -219,8 +225,8 @@ class ActiveSLAMEnv:
         if self.config.slam:
             config, _ = self._slam_setup(params)
             filt, full = filter_step(spare_key(key), state.slam, w.odom_delta, obs, self.beam_angles, params.filter, config)
-            criteria = {k: full[k] for k in uncertainty.CRITERION_KEYS}
-            slam_info = dict(sigma=full["sigma"], slam_pose=full["mu"], n_eff=full["n_eff"], resampled=full["resampled"])
+            criteria = full.criteria
+            slam_info = dict(sigma=full.sigma, slam_pose=full.mu, n_eff=full.n_eff, resampled=full.resampled)
         reward = self.reward(w, criteria, params.reward)
         info = StepInfo(**_fields(WorldInfo, w), extrinsic_reward=extrinsic_reward(w, params.reward),
                         criteria=criteria, **slam_info)

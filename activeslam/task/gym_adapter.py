@@ -95,7 +95,7 @@ def _compiled(config: TaskConfig, reward: str, criterion: str | None):
 
 
 def _split_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(EnvConfig overrides, EnvParams overrides); TypeError naming every valid keyword."""
+    """(TaskConfig overrides, params overrides); TypeError naming every valid keyword."""
     unknown = sorted(set(kwargs) - set(CONFIG_NAMES) - set(PARAM_NAMES))
     if unknown:
         valid = ", ".join(sorted(ADAPTER_NAMES + CONFIG_NAMES + PARAM_NAMES))

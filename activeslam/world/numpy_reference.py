@@ -111,7 +111,7 @@ class NumpyWorld:
         self.grid = grid
         self._bilinear = bilinear
         self.vdist = grid.vertex_distance()
-        self.beam_angles = np.asarray(beam_angles(n_beams, fov), np.float64)
+        self.beam_angles = beam_angles(n_beams, fov, xp=np)
         self.min_range, self.max_range, self.noise_std = min_range, max_range, noise_std
         self.n_substeps, self.action_time, self.collision_radius = n_substeps, action_time, collision_radius
         self.rng = np.random.default_rng(seed)

@@ -28,13 +28,14 @@ import jax
 import jax.numpy as jnp
 
 
-def beam_angles(n_beams: int, fov: float = math.pi) -> jnp.ndarray:
+def beam_angles(n_beams: int, fov: float = math.pi, xp=jnp):
     """f32[n_beams] beam angles relative to the heading (rad), evenly over [-fov/2, fov/2],
     right to left (the paper's lidar: 100 beams over the front 180 degrees).
 
     The one definition of the beam layout: the ray caster, the filter, the viewer, the
-    NumPy reference and the CARMEN reader all take their angles from here."""
-    return jnp.linspace(-fov / 2, fov / 2, n_beams)
+    NumPy reference and the CARMEN reader all take their angles from here. ``xp=numpy``
+    gives the same layout in float64 (for drawing and for the NumPy references)."""
+    return xp.linspace(-fov / 2, fov / 2, n_beams)
 
 
 def lidar_reading(

@@ -103,7 +103,7 @@ def beam_endpoints(pose: np.ndarray, ranges: np.ndarray, beam_angles: np.ndarray
     x, y, theta = np.asarray(pose, float)[:3]
     ranges = np.asarray(ranges, float)
     if beam_angles is None:
-        beam_angles = lidar_beam_angles(ranges.shape[0])
+        beam_angles = lidar_beam_angles(ranges.shape[0], xp=np)
     angles = theta + np.asarray(beam_angles, float)
     if angles.shape != ranges.shape:
         raise ValueError(f"{ranges.shape[0]} ranges but {angles.shape[0]} beam angles")

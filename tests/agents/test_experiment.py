@@ -104,7 +104,7 @@ def test_tensorboard_round_trip(tmp_path):
     [
         (["--agent", "ppo"], "--agent: unknown agent 'ppo'"),
         (["--eta", "0.1"], "--eta only applies to --reward aug"),
-        (["--eta", "0", "--reward", "aug"], "--eta must be > 0"),
+        (["--eta", "0", "--reward", "aug"], "--eta must be a finite number > 0"),
         (["--init-from", "nowhere"], "--init-from 'nowhere': no checkpointed training run there"),
         (["--criterion", "d"], "--criterion only applies to --reward aug"),
         (["--criterion", "x", "--reward", "aug"], "--criterion: unknown criterion 'x'"),

@@ -9,7 +9,7 @@ import pytest
 
 from activeslam.bench.synthetic_logs import simulate_drive, write_drive_log
 from activeslam.slam import io
-from activeslam.slam.carmen import CarmenError, beam_angles, read_carmen, write_carmen
+from activeslam.slam.carmen import CarmenError, CarmenLog, read_carmen, write_carmen
 from activeslam.slam.offline import corrupt_odometry
 from activeslam.world import WorldEnv
 
@@ -63,6 +63,11 @@ def test_no_scan_is_an_error(tmp_path):
     (tmp_path / "e.log").write_text("ODOM 0 0 0 0 0 0 0 h 0\n")
     with pytest.raises(CarmenError, match="no FLASER"):
         read_carmen(tmp_path / "e.log")
+
+
+def beam_angles(n_beams):
+    empty = np.zeros((0, 3))
+    return CarmenLog(np.zeros((1, n_beams), np.float32), empty, empty, np.zeros(0), np.zeros((0, 4))).beam_angles()
 
 
 def test_beam_angles_for_even_and_odd_counts():

@@ -121,14 +121,14 @@ def test_vmapped_filter_step_compiles_once_and_matches_single_envs(env1_scan):
         deltas = jnp.asarray(rng.normal(0, 0.02, (n, 3)), jnp.float32)
         scans = jnp.broadcast_to(ranges, (n, ranges.shape[0]))
         new_states, info = step(keys, states, deltas, scans)
-        assert info["sigma"].shape == (n, 3, 3) and info["mu"].shape == (n, 3)
-        for key in ("n_eff", "resampled", "d_opt", "t_opt", "a_opt", "e_opt", "entropy"):
-            assert info[key].shape == (n,)
+        assert info.sigma.shape == (n, 3, 3) and info.mu.shape == (n, 3)
+        for value in (info.n_eff, info.resampled, *(info.criteria[k] for k in ("d_opt", "t_opt", "a_opt", "e_opt", "entropy"))):
+            assert value.shape == (n,)
         # Each environment of the batch computes what it would alone.
         single_state, single_info = jax.jit(filter_step, static_argnames="config")(
             keys[1], jax.tree.map(lambda x: x[1], states), deltas[1], scans[1], angles, params, config
         )
-        np.testing.assert_allclose(np.asarray(info["mu"][1]), np.asarray(single_info["mu"]), atol=1e-4)
+        np.testing.assert_allclose(np.asarray(info.mu[1]), np.asarray(single_info.mu), atol=1e-4)
         np.testing.assert_allclose(np.asarray(new_states.counts[1]), np.asarray(single_state.counts), atol=1e-4)
         states = new_states
     assert int(states.step[0]) == 3
