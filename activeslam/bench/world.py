@@ -42,13 +42,14 @@ def benchmark_env(
     Returns:
       rows with keys impl, coverage, n_envs, compile_s, steps_per_s.
     """
-    from activeslam.task.env import ActiveSLAMEnv, AutoResetWrapper
+    from activeslam.autoreset import auto_reset
+    from activeslam.task.env import ActiveSLAMEnv
     from activeslam.world.builtin import builtin_map
     from activeslam.world.numpy_reference import NumpyWorld
 
     rows = []
     for coverage, ns in ((False, sizes), (True, coverage_sizes)):
-        env = AutoResetWrapper(ActiveSLAMEnv(coverage=coverage))
+        env = auto_reset(ActiveSLAMEnv(coverage=coverage))
         params = env.make_params(map_name)
         t_steps = coverage_steps if coverage else steps
         for n in ns:

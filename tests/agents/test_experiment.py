@@ -178,7 +178,7 @@ def test_training_on_starts_from_the_source_and_checks_it(full_run, tmp_path, ca
             ExperimentConfig(**{**base, **bad}).validate()
     cfg = ExperimentConfig(**base)
     assert cfg.resolved().init is None
-    from activeslam.runs.experiment import build
+    from activeslam.runs.build import build
 
     trainer, keys, hypers, _ = build(cfg)
     runs, _ = trainer.init(keys, hypers, full["state"].agent)

@@ -1,0 +1,276 @@
+"""The configuration of a training experiment: :class:`ExperimentConfig`, its presets, its
+validation (one clear line per error, for the CLIs) and the ``--set SCOPE.FIELD=VALUE``
+overrides of any world, filter or task-shape parameter.
+
+The CLIs take their flag defaults from :class:`ExperimentConfig`; ``config.json`` in a workdir
+is :meth:`ExperimentConfig.to_json` of the resolved config.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+
+from activeslam.agents.dqn import AGENTS as DEEP_AGENTS
+from activeslam.agents.dqn import dqn_config
+from activeslam.slam.types import SLAMParams
+from activeslam.task.env import TaskConfig
+from activeslam.task.rewards import ETA, ETA_QLEARNING, REWARDS, RewardParams
+from activeslam.uncertainty import CRITERIA as CRITERION_TABLE
+from activeslam.world.env import EnvParams
+from activeslam.world.io import load_map
+
+AGENT_NAMES = ("qlearning",) + DEEP_AGENTS
+CRITERIA = tuple(CRITERION_TABLE)
+PRESETS = ("paper", "scaled")
+INITS = ("heuristic", "random")
+LOSSES = ("mse", "huber")
+
+# Preset values that differ from the paper's (the paper preset is every class's defaults).
+SCALED = dict(num_envs=1024, updates_per_step=4, buffer_size=200_000, batch_size=256, learning_starts=10_000,
+              target_update_period=2_500, chunk_steps=200)
+
+STEP_INFO = ("d_opt", "entropy")  # recorded at every training step when the SLAM runs
+
+EPISODE_FIELDS = ["chunk", "run", "agent", "seed", "episode", "step", "env_steps", "return", "learn_return", "length",
+                  "collision", "epsilon"]
+CHUNK_FIELDS = ["chunk", "step", "wall_s", "episodes", "mean_return", "collision_rate", "eval_success_rate",
+                "eval_return", "env_steps", "env_steps_per_s", "updates", "loss", "q", "epsilon"]
+
+
+class ConfigError(ValueError):
+    """An invalid flag, value or combination (its message is one line, for the CLI)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything that defines a training experiment (the CLI's flags, resolved).
+
+    ``agent`` may list several deep agents of the same shapes (``"dqn,ddqn"``), trained side
+    by side in one vmapped program; runs are ordered agent-major, then seed.
+    ``None`` fields take the preset's value (:meth:`resolved`).
+    """
+
+    agent: str = "d3qn"
+    reward: str = "extrinsic"
+    criterion: str | None = None
+    map: str = "env1"
+    episodes: int = 100
+    seeds: int = 2
+    seed: int = 0
+    preset: str = "paper"
+    num_envs: int | None = None
+    updates_per_step: int | None = None
+    init: str | None = None
+    loss: str = "mse"
+    chunk_steps: int | None = None
+    eval_episodes: int = 10
+    eval_every: int = 1
+    checkpoint_every: int = 50
+    eta: float | None = None
+    init_from: str | None = None
+    log_uncertainty: bool = False
+    overrides: dict = dataclasses.field(default_factory=dict)
+    """``{"SCOPE.FIELD": value}`` from ``--set`` (:func:`parse_overrides`): ``env.`` world and
+    reward constants, ``filter.`` the particle filter's constants, ``config.`` the task's
+    static shapes (beams, particles, ...)."""
+
+    @property
+    def uses_slam(self) -> bool:
+        """Whether training runs the particle filter (R_aug needs it; --log-uncertainty asks for it)."""
+        return self.reward == "aug" or self.log_uncertainty
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        return tuple(a.strip() for a in self.agent.split(","))
+
+    def validate(self) -> "ExperimentConfig":
+        """Raise :class:`ConfigError` (one line) on any invalid value or combination."""
+        for a in self.agents:
+            if a not in AGENT_NAMES:
+                raise ConfigError(f"--agent: unknown agent {a!r}; choose from {', '.join(AGENT_NAMES)}")
+        if len(set(self.agents)) != len(self.agents):
+            raise ConfigError(f"--agent: {self.agent!r} lists an agent twice")
+        if len(self.agents) > 1:
+            shapes = {dqn_config(a).shape_key() for a in self.agents if a in DEEP_AGENTS}
+            if "qlearning" in self.agents or len(shapes) > 1:
+                raise ConfigError(
+                    f"--agent: {self.agent} cannot share one program (different shapes); "
+                    "only agents of the same network and replay can (dqn,ddqn)"
+                )
+        if self.reward not in REWARDS:
+            raise ConfigError(f"--reward: unknown reward {self.reward!r}; choose from {', '.join(REWARDS)}")
+        if self.criterion is not None and self.criterion not in CRITERIA:
+            raise ConfigError(f"--criterion: unknown criterion {self.criterion!r}; choose from {', '.join(CRITERIA)}")
+        if self.criterion is not None and self.reward != "aug":
+            raise ConfigError("--criterion only applies to --reward aug (the extrinsic reward has no uncertainty term)")
+        if self.eta is not None and self.reward != "aug":
+            raise ConfigError("--eta only applies to --reward aug (the scale of its uncertainty term)")
+        if self.eta is not None and not (self.eta > 0 and math.isfinite(self.eta)):
+            raise ConfigError(f"--eta must be a finite number > 0, got {self.eta}")
+        check_overrides(self.overrides)
+        if self.eta is not None and "env.eta" in self.overrides:
+            raise ConfigError("--eta and --set env.eta=... both set eta; give one")
+        if self.init_from is not None:
+            self._validate_init_from()
+        if self.preset not in PRESETS:
+            raise ConfigError(f"--preset: unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
+        if self.init is not None and self.init not in INITS:
+            raise ConfigError(f"--init: unknown initialisation {self.init!r}; choose from {', '.join(INITS)}")
+        if self.init is not None and "qlearning" in self.agents:
+            raise ConfigError("--init applies to the deep agents (dqn, ddqn, d3qn), not to tabular qlearning")
+        if self.loss not in LOSSES:
+            raise ConfigError(f"--loss: unknown loss {self.loss!r}; choose from {', '.join(LOSSES)}")
+        if self.loss != "mse" and "qlearning" in self.agents:
+            raise ConfigError("--loss applies to the deep agents, not to tabular qlearning")
+        if self.preset == "paper" and self.num_envs not in (None, 1):
+            raise ConfigError("--num-envs needs --preset scaled (the paper preset runs one env per learner)")
+        if self.updates_per_step is not None and "qlearning" in self.agents:
+            raise ConfigError("--updates-per-step applies to the deep agents, not to tabular qlearning")
+        for name, low in [("episodes", 1), ("seeds", 1), ("seed", 0), ("num_envs", 1), ("updates_per_step", 1),
+                          ("chunk_steps", 1), ("eval_episodes", 1), ("eval_every", 0), ("checkpoint_every", 1)]:
+            value = getattr(self, name)
+            if value is not None and value < low:
+                raise ConfigError(f"--{name.replace('_', '-')} must be >= {low}, got {value}")
+        try:
+            load_map(self.map)
+        except Exception as err:  # noqa: BLE001 - any failure to load is a bad --map
+            message = " ".join(str(err).split())
+            raise ConfigError(f"--map {self.map!r}: {message}") from None
+        return self
+
+    def _validate_init_from(self) -> None:
+        src = self.init_from
+        if not os.path.exists(os.path.join(src, "config.json")) or not has_checkpoint(src):
+            raise ConfigError(f"--init-from {src!r}: no checkpointed training run there")
+        if self.init is not None:
+            raise ConfigError("--init and --init-from exclude each other (--init-from starts from a trained run)")
+        source = load_config(src)
+        if source.agents != self.agents:
+            raise ConfigError(f"--init-from {src!r} holds {source.agent}, not {self.agent}")
+        if source.seeds != self.seeds:
+            raise ConfigError(f"--init-from {src!r} holds {source.seeds} seeds; pass --seeds {source.seeds}")
+
+    def resolved(self) -> "ExperimentConfig":
+        """The config with the preset's values in its ``None`` fields."""
+        scaled = self.preset == "scaled"
+        deep = "qlearning" not in self.agents
+        return dataclasses.replace(
+            self,
+            num_envs=self.num_envs or (SCALED["num_envs"] if scaled else 1),
+            updates_per_step=self.updates_per_step or (SCALED["updates_per_step"] if scaled and deep else 1),
+            init=self.init or ("heuristic" if deep and self.init_from is None else None),
+            criterion=self.criterion or (None if self.reward != "aug" else "entropy" if not deep else "d"),
+            eta=self.eta or (None if self.reward != "aug" else ETA_QLEARNING if not deep else ETA),
+            chunk_steps=self.chunk_steps or (SCALED["chunk_steps"] if scaled else 10_000),
+        )
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def env_settings(self) -> tuple[dict, dict]:
+        """(TaskConfig fields, TaskParams fields by name) that ``overrides`` set."""
+        config = {k.split(".", 1)[1]: v for k, v in self.overrides.items() if k.startswith("config.")}
+        params = {k.split(".", 1)[1]: v for k, v in self.overrides.items() if not k.startswith("config.")}
+        return config, params
+
+
+def defaults() -> dict:
+    """Every :class:`ExperimentConfig` field's default (what the CLIs show and start from)."""
+    out = {}
+    for f in dataclasses.fields(ExperimentConfig):
+        out[f.name] = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    return out
+
+
+# ---------------------------------------------------------------------------- --set
+def _scopes() -> dict[str, dict[str, object]]:
+    """Scope -> {field: default} of what ``--set`` may change."""
+    derived = {"map", "start_ranges", "start_swept", "start_logits"}
+    env = {f.name: f for f in dataclasses.fields(EnvParams) if f.name not in derived}
+    env.update({f.name: f for f in dataclasses.fields(RewardParams)})
+    filt = {f.name: f for f in dataclasses.fields(SLAMParams)}
+    static = {f.name: f for f in dataclasses.fields(TaskConfig) if f.name != "slam"}
+    return {"env": env, "filter": filt, "config": static}
+
+
+def _default_of(field: dataclasses.Field):
+    return field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
+
+
+def _coerce(name: str, text_or_value, default):
+    """``text_or_value`` as the type of ``default`` (bool, int, float, or a float vector)."""
+    value = text_or_value
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except json.JSONDecodeError:
+            value = [float(v) for v in value.split(",")] if "," in value else value
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"--set {name}: expected true or false, got {text_or_value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+            raise ConfigError(f"--set {name}: expected an integer, got {text_or_value!r}")
+        return int(value)
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(f"--set {name}: expected a finite number, got {text_or_value!r}")
+        return float(value)
+    shape = getattr(default, "shape", None)
+    if shape is not None:  # a vector constant, e.g. env.odom_noise
+        values = value if isinstance(value, list) else [value]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise ConfigError(f"--set {name}: expected {shape[0]} finite numbers, got {text_or_value!r}")
+        if tuple(shape) != (len(values),):
+            raise ConfigError(f"--set {name}: expected {shape[0]} comma-separated numbers, got {len(values)}")
+        return [float(v) for v in values]
+    raise ConfigError(f"--set {name}: cannot be set from the command line")
+
+
+def parse_overrides(items: list[str] | None) -> dict:
+    """``["env.lidar_noise_std=0.02", ...]`` -> ``{"env.lidar_noise_std": 0.02}``, checked."""
+    out = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        if not sep or not text:
+            raise ConfigError(f"--set {item!r}: expected SCOPE.FIELD=VALUE (e.g. env.lidar_noise_std=0.02)")
+        out[name.strip()] = text.strip()
+    return check_overrides(out)
+
+
+def check_overrides(overrides: dict) -> dict:
+    """The overrides with their values coerced to their fields' types; one clear
+    :class:`ConfigError` naming a bad scope, field or value."""
+    scopes = _scopes()
+    out = {}
+    for name, value in overrides.items():
+        scope, dot, field = name.partition(".")
+        if not dot or scope not in scopes:
+            raise ConfigError(f"--set {name}: unknown scope {scope!r}; use one of {', '.join(s + '.' for s in scopes)}")
+        if field not in scopes[scope]:
+            raise ConfigError(f"--set {name}: {scope} has no field {field!r}; valid: {', '.join(sorted(scopes[scope]))}")
+        default = _default_of(scopes[scope][field])
+        coerced = _coerce(name, value, default)
+        if isinstance(coerced, (int, float)) and not isinstance(coerced, bool) and coerced < 0 <= default:
+            raise ConfigError(f"--set {name}: must be >= 0, got {coerced}")
+        out[name] = coerced
+    try:
+        config_kw = {k.split(".", 1)[1]: v for k, v in out.items() if k.startswith("config.")}
+        TaskConfig(**config_kw)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"--set config.*: {err}") from None
+    return out
+
+
+def has_checkpoint(workdir: str) -> bool:
+    path = os.path.join(workdir, "checkpoints")
+    return os.path.isdir(path) and any(d.isdigit() for d in os.listdir(path))
+
+
+def load_config(workdir: str) -> ExperimentConfig:
+    with open(os.path.join(workdir, "config.json")) as f:
+        return ExperimentConfig(**json.load(f))
