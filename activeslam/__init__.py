@@ -18,7 +18,12 @@ def _register_gymnasium() -> None:
 
     if ENV_ID not in gymnasium.registry:
         # The env truncates at its own max_steps: no TimeLimit on top (max_episode_steps=None).
-        gymnasium.register(id=ENV_ID, entry_point="activeslam.task.gym_adapter:ActiveSLAMGymEnv", max_episode_steps=None)
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="activeslam.task.gym_adapter:ActiveSLAMGymEnv",
+            vector_entry_point="activeslam.task.gym_adapter:ActiveSLAMVectorEnv",
+            max_episode_steps=None,
+        )
 
 
 _register_gymnasium()

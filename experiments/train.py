@@ -24,6 +24,16 @@ SET_HELP = ("set any world, reward, filter or task-shape parameter, repeatable: 
             "slam_particles, slam_matcher_iters, ray_iters, ...); recorded in config.json")
 
 
+def _pose(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,THETA (three numbers), got {text!r}")
+    return values
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m experiments.train",
@@ -42,6 +52,12 @@ def parser() -> argparse.ArgumentParser:
       "for qlearning as in the paper's Sec. 4.1)")
     a("--map", default=None, help=f"built-in map name (env1, env2, env3, round) or a map file path "
       f"(ROS YAML, PNG, JSON) (default {DEFAULTS['map']})")
+    a("--resolution", type=float, default=None, help="metres per pixel of a plain image map (--map room.png "
+      "--resolution 0.05); a built-in or JSON map may take one too")
+    a("--threshold", type=float, default=None, help="darkness in [0, 1) above which an image map's pixel is "
+      "occupied (default 0.5)")
+    a("--start-pose", type=_pose, default=None, metavar="X,Y,THETA", help="start pose in metres and radians, "
+      "replacing the map's own (validated: free, 0.2 m from any wall)")
     a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")
     a("--seeds", type=int, default=None, help=f"seeds, trained side by side in one vmapped program "
       f"(default {DEFAULTS['seeds']}; paper 5)")

@@ -373,8 +373,21 @@ class Trainer:
         """Greedy episodes of every run on ``eval_env``: a dict of numpy arrays [R, episodes]
         (``return``, ``length``, ``success``, ``collision``). Each run uses ``fold_in(key, r)``;
         its episodes the keys ``split(·, episodes)``."""
+        return self._evaluate("agent", self.agent.greedy_action, runs.agent, runs.episodes.shape[0], key, episodes)
+
+    def evaluate_policy(self, policy: Callable[[jnp.ndarray], jnp.ndarray], n_runs: int, key: jax.Array,
+                        episodes: int | None = None) -> dict:
+        """:meth:`evaluate` of a policy that does not learn (``obs -> i32[] action``) on the same
+        episodes as ``n_runs`` runs (the same resets and sensor noise): a baseline row."""
+        def act(_, obs):
+            return jax.vmap(policy)(obs).astype(jnp.int32)
+
+        return self._evaluate(("policy", policy), act, jnp.zeros(n_runs), n_runs, key, episodes)
+
+    def _evaluate(self, name: Any, greedy_action: Callable, states: Any, n_runs: int, key: jax.Array,
+                  episodes: int | None) -> dict:
         n = episodes or self.config.eval_episodes
-        if n not in self._eval_fns:
+        if (name, n) not in self._eval_fns:
 
             def record(action, reward, terminated, truncated, info):
                 return {"reward": _info_value(info, "extrinsic_reward", reward).astype(jnp.float32),
@@ -382,13 +395,12 @@ class Trainer:
 
             def episodes_of(agent_states, run_keys):
                 keys = jax.vmap(lambda k: jax.random.split(k, n))(run_keys)
-                return greedy_rollout(self.eval_env, self.agent.greedy_action, agent_states, keys, self.eval_params,
+                return greedy_rollout(self.eval_env, greedy_action, agent_states, keys, self.eval_params,
                                       self.config.eval_steps, record, step_keys=split_keys)
 
-            self._eval_fns[n] = jax.jit(episodes_of)
-        n_runs = runs.episodes.shape[0]
+            self._eval_fns[(name, n)] = jax.jit(episodes_of)
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_runs))
-        alive, rec = jax.device_get(self._eval_fns[n](runs.agent, keys))
+        alive, rec = jax.device_get(self._eval_fns[(name, n)](states, keys))
         # A sequential float32 sum, step by step, as an episode accumulates its return.
         ret = np.cumsum(np.where(alive, rec["reward"], np.float32(0)), axis=-1, dtype=np.float32)[..., -1]
         last = np.maximum(alive.sum(-1) - 1, 0)[..., None]

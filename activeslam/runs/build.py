@@ -28,16 +28,17 @@ def build_envs(config: ExperimentConfig) -> tuple[ActiveSLAMEnv, Any, ActiveSLAM
     cfg = config.resolved()
     static, values = cfg.env_settings()
     static = {k: v for k, v in static.items() if k != "coverage"}
+    grid = cfg.grid()
     try:
         if cfg.reward == "aug":  # R_aug (Eq. 12) is the SLAM env's own reward; R_F is logged beside it
             env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": True}), reward="aug",
                                 criterion=cfg.criterion)
-            params = env.make_params(cfg.map, **{"eta": cfg.eta, **values})
+            params = env.make_params(grid, **{"eta": cfg.eta, **values})
         else:  # R_F; with --log-uncertainty the filter runs alongside to record its uncertainty
             env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": cfg.log_uncertainty}))
-            params = env.make_params(cfg.map, **values)
+            params = env.make_params(grid, **values)
         eval_env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": True}))
-        eval_params = eval_env.make_params(cfg.map, **values)
+        eval_params = eval_env.make_params(grid, **values)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"--set: {err}") from None
     return env, params, eval_env, eval_params

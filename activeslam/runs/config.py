@@ -72,6 +72,12 @@ class ExperimentConfig:
     eta: float | None = None
     init_from: str | None = None
     log_uncertainty: bool = False
+    resolution: float | None = None
+    """Metres per pixel of a plain image map (``--map room.png``); a built-in or JSON map may take one too."""
+    threshold: float | None = None
+    """Darkness above which an image map's pixel is occupied (default 0.5)."""
+    start_pose: tuple[float, float, float] | None = None
+    """(x m, y m, theta rad) replacing the map's own start (validated: free, 0.2 m from walls)."""
     overrides: dict = dataclasses.field(default_factory=dict)
     """``{"SCOPE.FIELD": value}`` from ``--set`` (:func:`parse_overrides`): ``env.`` world and
     reward constants, ``filter.`` the particle filter's constants, ``config.`` the task's
@@ -134,12 +140,24 @@ class ExperimentConfig:
             value = getattr(self, name)
             if value is not None and value < low:
                 raise ConfigError(f"--{name.replace('_', '-')} must be >= {low}, got {value}")
+        if self.resolution is not None and not (math.isfinite(self.resolution) and self.resolution > 0):
+            raise ConfigError(f"--resolution must be a finite number of metres > 0, got {self.resolution}")
+        if self.threshold is not None and not 0 <= self.threshold < 1:
+            raise ConfigError(f"--threshold must be in [0, 1), got {self.threshold}")
+        if self.start_pose is not None and (len(self.start_pose) != 3 or not all(map(math.isfinite, self.start_pose))):
+            raise ConfigError(f"--start-pose needs three finite numbers x,y,theta, got {self.start_pose}")
         try:
-            load_map(self.map)
+            self.grid()
         except Exception as err:  # noqa: BLE001 - any failure to load is a bad --map
             message = " ".join(str(err).split())
             raise ConfigError(f"--map {self.map!r}: {message}") from None
         return self
+
+    def grid(self):
+        """The training map as a :class:`~activeslam.world.maps.GridMap` (``map`` with
+        ``resolution``, ``threshold`` and ``start_pose`` applied)."""
+        options = {} if self.threshold is None else {"threshold": self.threshold}
+        return load_map(self.map, start_pose=self.start_pose, resolution=self.resolution, **options)
 
     def _validate_init_from(self) -> None:
         src = self.init_from
@@ -167,8 +185,13 @@ class ExperimentConfig:
             chunk_steps=self.chunk_steps or (SCALED["chunk_steps"] if scaled else 10_000),
         )
 
+    def __post_init__(self):
+        if self.start_pose is not None:  # config.json stores a list
+            object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
+
     def to_json(self) -> dict:
-        return dataclasses.asdict(self)
+        """The fields as JSON values (tuples as lists), as config.json holds them."""
+        return json.loads(json.dumps(dataclasses.asdict(self), allow_nan=False))
 
     def env_settings(self) -> tuple[dict, dict]:
         """(TaskConfig fields, TaskParams fields by name) that ``overrides`` set."""

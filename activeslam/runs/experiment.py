@@ -37,6 +37,7 @@ import jax
 import numpy as np
 
 from activeslam.agents.trainer import Trainer, episodes_from_logs
+from activeslam.policies.heuristic import reactive_action
 from activeslam.runs.build import build
 from activeslam.runs.checkpoints import checkpoint_manager, restore_runs, save_runs
 from activeslam.runs.config import ConfigError, ExperimentConfig, has_checkpoint, load_config
@@ -51,6 +52,8 @@ from activeslam.runs.logs import (
     write_step_log,
 )
 from activeslam.runs.tensorboard import EventWriter
+from activeslam.viz import save_figure
+from activeslam.viz.training import fig4_training_curves
 
 
 # ---------------------------------------------------------------------------- building
@@ -177,6 +180,7 @@ def run_experiment(
     atomic_write(os.path.join(workdir, "summary.json"), json.dumps(summary, indent=2) + "\n")
     table = format_summary(summary)
     atomic_write(os.path.join(workdir, "summary.md"), table + "\n")
+    write_curves(workdir, cfg, summary)
     print_fn(table)
     return dict(summary, state=runs)
 
@@ -228,8 +232,24 @@ def _postfix(row: dict) -> str:
     return ", ".join(parts)
 
 
+HEURISTIC_LABEL = "heuristic (no learning)"
+
+
+def write_curves(workdir: str, cfg: ExperimentConfig, summary: dict) -> str:
+    """``curves.png`` in the workdir: every training episode's return (R_F) per agent, mean over
+    seeds, its moving average and the heuristic's greedy return (the paper's Fig. 4 layout)."""
+    window = max(1, min(25, cfg.episodes // 10))
+    labels = list(dict.fromkeys(r["agent"] for r in summary["runs"]))
+    title = f"Training in {os.path.basename(str(cfg.map))}: {', '.join(labels)} (moving average over {window} episodes)"
+    base = summary.get("baseline")
+    fig = fig4_training_curves({cfg.agent: workdir}, window=window, title=title,
+                               baseline=(f"{base['agent']}, greedy", base["return"]) if base else None)
+    return save_figure(fig, os.path.join(workdir, "curves.png"), dpi=120)
+
+
 def _final_summary(trainer, runs, labels, cfg, eval_key, wall_s) -> dict:
     ev = trainer.evaluate(runs, jax.random.fold_in(eval_key, 0))
+    updates = np.asarray(runs.agent.updates)
     per_run = []
     for r, (agent, seed) in enumerate(labels):
         per_run.append({
@@ -237,26 +257,45 @@ def _final_summary(trainer, runs, labels, cfg, eval_key, wall_s) -> dict:
             "success_rate": float(ev["success"][r].mean()), "return": float(ev["return"][r].mean()),
             "steps": float(ev["length"][r].mean()), "collision_rate": float(ev["collision"][r].mean()),
             "train_episodes": int(np.asarray(runs.episodes)[r]), "env_steps": int(np.asarray(runs.env_steps)[r]),
+            "updates": int(updates[r]),
         })
+    # The reactive heuristic on the same greedy episodes (resets, sensor noise) as every run.
+    base = trainer.evaluate_policy(reactive_action, len(labels), jax.random.fold_in(eval_key, 0))
+    baseline = {"agent": HEURISTIC_LABEL, "success_rate": float(base["success"].mean()),
+                "return": float(base["return"].mean()), "steps": float(base["length"].mean()),
+                "collision_rate": float(base["collision"].mean())}
     return {"map": cfg.map, "episodes": cfg.episodes, "eval_episodes": cfg.eval_episodes, "wall_s": wall_s,
-            "runs": per_run}
+            "runs": per_run, "baseline": baseline}
+
+
+def update_warnings(summary: dict) -> list[str]:
+    """One line per run that made no gradient update: its numbers are its initialisation's."""
+    return [f"warning: {r['agent']} seed {r['seed']} made 0 gradient updates ({r['env_steps']} env steps): its "
+            "greedy numbers are those of its initialisation (the heuristic's, with --init heuristic), not learning's; "
+            "train longer (see --episodes) or on more envs" for r in summary["runs"] if r.get("updates") == 0]
 
 
 def format_summary(summary: dict) -> str:
     """A Markdown table: one row per run, then mean (std) per agent over its seeds (Table 3 style)."""
-    head = "| agent | seed | SR % | steps | R (extrinsic) | collisions % | train episodes | env steps |"
+    head = "| agent | seed | SR % | steps | R (extrinsic) | collisions % | train episodes | env steps | updates |"
     lines = [f"Greedy evaluation in {summary['map']}: {summary['eval_episodes']} episodes per run "
              f"after {summary['episodes']} training episodes ({summary['wall_s']:.0f} s)", "", head,
-             "|" + "---|" * 8]
+             "|" + "---|" * 9]
     for r in summary["runs"]:
         lines.append(f"| {r['agent']} | {r['seed']} | {100 * r['success_rate']:.0f} | {r['steps']:.0f} | "
-                     f"{r['return']:.1f} | {100 * r['collision_rate']:.0f} | {r['train_episodes']} | {r['env_steps']} |")
+                     f"{r['return']:.1f} | {100 * r['collision_rate']:.0f} | {r['train_episodes']} | {r['env_steps']} | "
+                     f"{r.get('updates', '')} |")
     for agent in dict.fromkeys(r["agent"] for r in summary["runs"]):
         rs = [r for r in summary["runs"] if r["agent"] == agent]
         m = lambda k, s=1.0: (np.mean([s * r[k] for r in rs]), np.std([s * r[k] for r in rs]))  # noqa: E731
         sr, st, ret, col = m("success_rate", 100), m("steps"), m("return"), m("collision_rate", 100)
         solved = sum(r["success_rate"] == 1.0 for r in rs)
         lines.append(f"| **{agent}** | mean ({len(rs)}) | {sr[0]:.1f} ({sr[1]:.1f}) | {st[0]:.0f} ({st[1]:.0f}) | "
-                     f"{ret[0]:.1f} ({ret[1]:.1f}) | {col[0]:.0f} | | |")
-        lines.append(f"| | 100 % success | {solved} of {len(rs)} seeds | | | | | |")
+                     f"{ret[0]:.1f} ({ret[1]:.1f}) | {col[0]:.0f} | | | |")
+        lines.append(f"| | 100 % success | {solved} of {len(rs)} seeds | | | | | | |")
+    b = summary.get("baseline")
+    if b is not None:
+        lines.append(f"| {b['agent']} | same episodes | {100 * b['success_rate']:.1f} | {b['steps']:.0f} | "
+                     f"{b['return']:.1f} | {100 * b['collision_rate']:.0f} | – | – | – |")
+    lines += update_warnings(summary)
     return "\n".join(lines)

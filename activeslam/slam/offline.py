@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from activeslam.slam import metrics
+from activeslam.slam import io, metrics
+from activeslam.slam.carmen import read_carmen
 from activeslam.slam.filter import filter_step, reset_filter
 from activeslam.slam.host import grid_for_trajectory, params_for_log
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
@@ -123,7 +126,6 @@ def run_filter_on_log(
         dead-reckoned trajectory plus ``margin`` metres, and ``n_beams`` by the log's.
       seed: PRNG seed of the filter.
     """
-    import time
 
     config = config or SLAMConfig()
     ranges = np.asarray(ranges, np.float32)
@@ -199,11 +201,6 @@ def run_carmen_log(
       (rmse, max, rot_rmse) of the filter and of dead reckoning against the logged poses;
       with ``return_result`` also ``(summary, LogResult, logged poses)``.
     """
-    from pathlib import Path
-
-    from activeslam.slam import io
-    from activeslam.slam.carmen import read_carmen
-
     log = read_carmen(log_path)
     ranges, poses, odometry, stamps = log.ranges, log.poses, log.odometry, log.timestamps
     if max_scans:

@@ -49,6 +49,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from activeslam import ENV_ID
 from activeslam.slam.types import SLAMParams
@@ -58,7 +61,7 @@ from activeslam.world.env import EnvParams
 from activeslam.world.io import load_map
 from activeslam.world.maps import GridMap
 
-__all__ = ["ENV_ID", "ActiveSLAMGymEnv", "host_info"]
+__all__ = ["ENV_ID", "ActiveSLAMGymEnv", "ActiveSLAMVectorEnv", "host_info"]
 
 # EnvParams fields computed from the map, not settable by keyword.
 _DERIVED_PARAMS = ("map", "start_ranges", "start_swept", "start_logits")
@@ -274,3 +277,111 @@ class ActiveSLAMGymEnv(gymnasium.Env):
     def trace_counts(self) -> dict[str, int]:
         """How many times the shared reset and step of this configuration were traced."""
         return {name: _TRACES[(self.config, *self._reward, name)] for name in ("reset", "step")}
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_batch(config: TaskConfig, reward: str, criterion: str | None):
+    """(jitted batched reset, jitted batched step-or-reset) over N key chains, built once per process."""
+    _, reset_one, step_one = _compiled(config, reward, criterion)
+
+    def reset(key_data: jnp.ndarray, params: TaskParams):
+        keys, obs, states = jax.vmap(reset_one, in_axes=(0, None))(jax.random.wrap_key_data(key_data), params)
+        return jax.random.key_data(keys), obs, states
+
+    def step(key_data, states, actions, reset_mask, reset_key_data, params):
+        # Every env steps, those due a reset (NEXT_STEP autoreset) are reset too; a select keeps one.
+        keys, obs, stepped, reward, terminated, truncated, info = jax.vmap(step_one, in_axes=(0, 0, 0, None))(
+            jax.random.wrap_key_data(key_data), states, actions, params
+        )
+        r_keys, r_obs, r_states = reset(reset_key_data, params)
+        pick = lambda a, b: jnp.where(reset_mask.reshape(reset_mask.shape + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+        new_keys = pick(r_keys, jax.random.key_data(keys))
+        states = jax.tree.map(pick, r_states, stepped)
+        zero = jnp.zeros_like(reset_mask)
+        return (new_keys, pick(r_obs, obs), states, jnp.where(reset_mask, 0.0, reward),
+                jnp.where(reset_mask, zero, terminated), jnp.where(reset_mask, zero, truncated), info)
+
+    return jax.jit(reset), jax.jit(step)
+
+
+class ActiveSLAMVectorEnv(VectorEnv):
+    """``num_envs`` lidar worlds behind Gymnasium's ``VectorEnv`` API, one jitted step for all.
+
+    Registered as the vector entry point of ``activeslam/ActiveSLAM-v0``::
+
+        import gymnasium
+        envs = gymnasium.make_vec("activeslam:activeslam/ActiveSLAM-v0", num_envs=64,
+                                  vectorization_mode="vector_entry_point", map="env2")
+        obs, infos = envs.reset(seed=0)                  # obs f32[64, n_beams]
+        obs, rewards, terminations, truncations, infos = envs.step(envs.action_space.sample())
+
+    It is the same numbers as ``gymnasium.vector.SyncVectorEnv`` over 64
+    :class:`ActiveSLAMGymEnv` (env ``i`` seeded ``seed + i``, the same per-env key chains),
+    with Gymnasium's default autoreset mode, ``NEXT_STEP``: the step after an episode ends
+    resets that env (its action ignored; reward 0, not terminated, not truncated). ``infos``
+    holds each :class:`~activeslam.task.env.StepInfo` field batched [num_envs, ...].
+    The keyword arguments are :class:`ActiveSLAMGymEnv`'s (``render_mode`` aside).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("ActiveSLAMVectorEnv does not render; render one ActiveSLAMGymEnv instead")
+        kwargs.pop("render_mode", None)
+        single = ActiveSLAMGymEnv(**kwargs)
+        self.num_envs = int(num_envs)
+        self.config, self.params, self.grid = single.config, single.params, single.grid
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(single.observation_space, self.num_envs)
+        self.action_space = batch_space(single.action_space, self.num_envs)
+        self._reset_fn, self._step_fn = _compiled_batch(self.config, *single._reward)
+        self._rngs: list[np.random.Generator] | None = None
+        self._keys = self._states = None
+        self._autoreset = np.zeros(self.num_envs, bool)
+
+    def _draw_keys(self, which: np.ndarray) -> np.ndarray:
+        """u32[N, 2] key data: a fresh episode key drawn from env i's generator where ``which``."""
+        out = np.zeros((self.num_envs, 2), np.uint32)
+        for i in np.flatnonzero(which):
+            out[i] = np.asarray(jax.random.key_data(jax.random.key(int(self._rngs[i].integers(0, 2**32)))))
+        return out
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
+        """Start every env: ``(obs f32[N, n_beams], infos)``; env ``i`` is seeded ``seed + i``."""
+        if options:
+            raise ValueError(f"ActiveSLAMVectorEnv.reset takes no options, got {sorted(options)}")
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        key_data = self._draw_keys(np.ones(self.num_envs, bool))
+        self._keys, obs, self._states = self._reset_fn(jnp.asarray(key_data), self.params)
+        self._autoreset[:] = False
+        pose, coverage = jax.device_get((self._states.pose, self._states.coverage))
+        return np.array(obs), {"pose": np.array(pose), "coverage": np.array(coverage)}
+
+    def step(self, actions):
+        """One decision of every env: ``(obs, rewards, terminations, truncations, infos)`` (NumPy)."""
+        if self._states is None:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or not self.action_space.contains(actions.astype(np.int64)):
+            raise ValueError(f"actions must be {self.num_envs} integers in [0, {self.single_action_space.n}), got {actions!r}")
+        reset_keys = self._draw_keys(self._autoreset)
+        out = self._step_fn(self._keys, self._states, jnp.asarray(actions, jnp.int32), jnp.asarray(self._autoreset),
+                            jnp.asarray(reset_keys), self.params)
+        self._keys, obs, self._states, reward, terminated, truncated, info = out
+        obs, reward, terminated, truncated, info = jax.device_get((obs, reward, terminated, truncated, info))
+        infos = host_info(info)
+        terminated, truncated = np.asarray(terminated, bool), np.asarray(truncated, bool)
+        self._autoreset = terminated | truncated
+        return np.array(obs), np.asarray(reward, np.float64), terminated, truncated, infos

@@ -31,6 +31,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse
 
 from activeslam.viz import save_figure  # noqa: F401  (re-exported: figures.save_figure)
+from activeslam.world.io import load_map
+from activeslam.world.viewer import plot_world
 
 CHI2_2DOF_95 = 5.991464547107979  # 95 % quantile of chi^2 with 2 degrees of freedom
 # One colour per agent, in order (the paper: D3QN red, D3QN‡ blue).
@@ -160,9 +162,6 @@ def fig7_trajectory(
     Returns:
       the Figure.
     """
-    from activeslam.world.io import load_map
-    from activeslam.world.viewer import plot_world
-
     entry = _map_entry(results, map_name)
     if agent not in entry["agents"]:
         raise KeyError(f"no agent {agent!r} on map {map_name!r}; there are {sorted(entry['agents'])}")

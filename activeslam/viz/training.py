@@ -50,21 +50,27 @@ def _seed_matrix(runs: dict, agent: str, key: str = "return") -> np.ndarray:
     return np.stack([s[:n] for s in series])
 
 
-def fig4_training_curves(workdirs: dict[str, str], window: int = 25, title: str = "") -> Figure:
+def fig4_training_curves(workdirs: dict[str, str], window: int = 25, title: str = "",
+                         baseline: tuple[str, float] | None = None) -> Figure:
     """Return per training episode for each ``label -> workdir`` (mean over seeds, light) and its
-    ``window``-episode moving average (bold), with ±1 std over seeds shaded around the average."""
+    ``window``-episode moving average (bold), with ±1 std over seeds shaded around the average;
+    ``baseline`` = (label, return) draws a dashed horizontal reference line."""
     fig = Figure(figsize=(7, 4))
     ax = fig.add_subplot()
     for label, wd in workdirs.items():
         runs = read_episodes(wd)
-        agent = next(iter(runs))[0]
-        m = _seed_matrix(runs, agent)
-        colour = COLOURS.get(label, None)
-        ep = np.arange(1, m.shape[1] + 1)
-        ax.plot(ep, m.mean(0), color=colour, alpha=0.25, lw=0.8)
-        smooth = np.stack([moving_average(r, window) for r in m])
-        ax.plot(ep, smooth.mean(0), color=colour, lw=2, label=f"{label} ({m.shape[0]} seeds)")
-        ax.fill_between(ep, smooth.mean(0) - smooth.std(0), smooth.mean(0) + smooth.std(0), color=colour, alpha=0.12)
+        agents = list(dict.fromkeys(a for a, _ in runs))
+        for agent in agents:  # a workdir of several agents (dqn,ddqn): one curve each
+            name = label if len(agents) == 1 else agent
+            m = _seed_matrix(runs, agent)
+            colour = COLOURS.get(name, None)
+            ep = np.arange(1, m.shape[1] + 1)
+            ax.plot(ep, m.mean(0), color=colour, alpha=0.25, lw=0.8)
+            smooth = np.stack([moving_average(r, window) for r in m])
+            ax.plot(ep, smooth.mean(0), color=colour, lw=2, label=f"{name} ({m.shape[0]} seeds)")
+            ax.fill_between(ep, smooth.mean(0) - smooth.std(0), smooth.mean(0) + smooth.std(0), color=colour, alpha=0.12)
+    if baseline is not None:
+        ax.axhline(baseline[1], color="0.3", ls="--", lw=1.2, label=f"{baseline[0]}: {baseline[1]:.1f}")
     ax.set_xlabel("training episode")
     ax.set_ylabel("return per episode (R_F)")
     ax.set_title(title or "Training curves in env1 (moving average over %d episodes)" % window)

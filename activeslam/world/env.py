@@ -37,6 +37,7 @@ from flax import struct
 
 from activeslam.se2 import compose, relative_motion, wrap_angle
 from activeslam.world.coverage import coverage_fraction, scan_fan
+from activeslam.world.io import load_map
 from activeslam.world.maps import GridMap, MapData, to_map_data
 from activeslam.world.raycast import DEFAULT_ITERS, LONG_ITERS, cast_scan, obstacle_distance
 from activeslam.world.robot import PAPER_ACTIONS, integrate_action, path_collision
@@ -183,8 +184,6 @@ class WorldEnv:
         Keyword overrides set any EnvParams field (``lidar_noise_std=0.02``, ...).
         """
         if isinstance(map, str):
-            from activeslam.world.io import load_map
-
             map = load_map(map)
         if isinstance(map, GridMap):
             map.validate_start()

@@ -73,7 +73,7 @@ def test_workdir_contents(full_run):
     tags = {t for e in decoded for t in e["scalars"]}
     assert {"train/mean_return", "train/env_steps_per_s", "eval/eval_success_rate", "run0/return"} <= tags
     assert {json.dumps(sorted(os.listdir(work)))} == {json.dumps(sorted(
-        ["checkpoints", "chunks.csv", "config.json", "episodes.csv", "summary.json", "summary.md", "tb"]))}
+        ["checkpoints", "chunks.csv", "config.json", "curves.png", "episodes.csv", "summary.json", "summary.md", "tb"]))}
 
 
 def test_tensorboard_records():
