@@ -120,6 +120,34 @@ class StepInfo(WorldInfo):
     criteria: dict | None = None
 
 
+# Constants that must be strictly positive (the others of non-negative default: >= 0).
+_POSITIVE = {"action_time", "lidar_max_range", "lidar_range_resolution", "max_steps", "success_coverage", "eta", "sigma",
+             "lsigma", "ogain", "lstep", "astep"}
+_AT_MOST_ONE = {"success_coverage", "resample_threshold", "occ_threshold"}
+
+
+def check_params(world: EnvParams, filt: SLAMParams, reward: RewardParams) -> None:
+    """Raise one clear ValueError naming the first constant that is not finite or out of range
+    (what the CLI's ``--set``, the Gymnasium adapter and ``make_params`` all pass through)."""
+    defaults = {**_fields(EnvParams, EnvParams(map=None, start_ranges=None, start_swept=None, start_logits=None)),
+                **_fields(SLAMParams, SLAMParams()), **_fields(RewardParams, RewardParams())}
+    values = {**{k: v for k, v in _fields(EnvParams, world).items() if k in _WORLD_PARAM_FIELDS},
+              **_fields(SLAMParams, filt), **_fields(RewardParams, reward)}
+    for name, value in values.items():
+        a = np.asarray(value, np.float64)
+        shown = a.tolist()
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, got {shown}")
+        if np.all(np.asarray(defaults[name]) >= 0) and np.any(a < 0):
+            raise ValueError(f"{name} must be >= 0, got {shown}")
+        if name in _POSITIVE and np.any(a <= 0):
+            raise ValueError(f"{name} must be > 0, got {shown}")
+        if name in _AT_MOST_ONE and np.any(a > 1):
+            raise ValueError(f"{name} must be <= 1, got {shown}")
+    if np.any(np.asarray(world.lidar_min_range) >= np.asarray(world.lidar_max_range)):
+        raise ValueError(f"lidar_min_range ({world.lidar_min_range}) must be below lidar_max_range ({world.lidar_max_range})")
+
+
 def _fields(cls: type, obj: Any) -> dict:
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(cls)}
 
@@ -201,6 +229,7 @@ class ActiveSLAMEnv:
             raise TypeError("give filter constants either in filter= or by name, not both")
         reward = overrides.get("reward") or RewardParams()
         reward = reward.replace(**reward_kw)
+        check_params(world_defaults, filt, reward)
         return self.world.derive_params(map, TaskParams, **world_kw, filter=filt, reward=reward)
 
     def _slam_setup(self, params: TaskParams) -> tuple[SLAMConfig, jnp.ndarray]:

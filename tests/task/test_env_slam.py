@@ -98,3 +98,23 @@ def test_gymnasium_adapter_takes_slam_and_aug_reward():
     assert np.asarray(info["sigma"]).shape == (3, 3)
     assert reward == pytest.approx(float(info["extrinsic_reward"]) + math.tanh(0.01 / float(info["d_opt"])), rel=1e-5)
     env.close()
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(eta=-1.0), "eta must be >= 0"),
+    (dict(eta=float("inf")), "eta must be finite"),
+    (dict(lidar_noise_std=-0.1), "lidar_noise_std must be >= 0"),
+    (dict(max_steps=0), "max_steps must be > 0"),
+    (dict(odom_noise=[0.05, 0.01, 0.05, float("nan"), 0.0]), "odom_noise must be finite"),
+    (dict(resample_threshold=2.0), "resample_threshold must be <= 1"),
+    (dict(lidar_min_range=11.0), "must be below lidar_max_range"),
+])
+def test_bad_constants_are_refused_where_they_enter(kw, words):
+    with pytest.raises(ValueError, match=words.replace("(", r"\(")):
+        ActiveSLAMEnv().make_params("env1", **kw)
+    import gymnasium
+
+    from activeslam import ENV_ID
+
+    with pytest.raises(ValueError, match=words.replace("(", r"\(")):
+        gymnasium.make(ENV_ID, map="env1", **kw)
