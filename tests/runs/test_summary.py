@@ -26,9 +26,9 @@ def test_summary_has_the_heuristic_on_the_same_episodes_update_counts_and_a_warn
         assert png.format == "PNG" and min(png.size) > 100
 
 
-def test_the_heuristic_row_is_the_heuristic_not_the_learner(tmp_path):
-    """A learner that only turns would collide nowhere and cover little; the baseline row
-    must not move with it: it is measured with the reactive policy on the same keys."""
+def test_the_table_prints_the_baseline_row_and_warns_only_at_zero_updates():
+    """format_summary on hand-made numbers: the baseline row shows the baseline's numbers, not
+    the run's, and a run with updates gets no warning."""
     summary = {"map": "env1", "episodes": 1, "eval_episodes": 1, "wall_s": 0.0,
                "runs": [{"agent": "dqn", "seed": 0, "success_rate": 0.0, "return": -5.0, "steps": 100.0,
                          "collision_rate": 0.0, "train_episodes": 1, "env_steps": 10, "updates": 7}],
