@@ -54,6 +54,12 @@ Results (a JSON-able dict; NaN is written as null)::
 Step ``t`` of every per-step list is decision ``t + 1`` of the episode (after its action);
 the start pose is ``start_pose``.
 
+A map is a built-in name or a map file, optionally with its resolution and a start pose:
+``MAP[@RES][@X:Y:THETA]`` (:func:`parse_map_spec`; ``room.png@0.05@1:1:0``), the item as
+given being its key in the results. :func:`record_episode` records one of these episodes
+decision by decision, with the particles and the best particle's map, for
+:mod:`activeslam.viz.episode` to animate (``python -m experiments.render``, ``--video``).
+
 Example::
 
     results = evaluate_workdirs(["runs/d3qn", "runs/d3qn_aug"], ["env1", "env3"], episodes=50,
@@ -71,7 +77,7 @@ import json
 import math
 import os
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -82,9 +88,12 @@ from activeslam.runs.checkpoints import Policy, load_policy
 from activeslam.runs.config import has_checkpoint
 from activeslam.runs.machine import machine_info
 from activeslam.slam import SLAMConfig
+from activeslam.slam.filter import pose_mean_and_covariance
+from activeslam.slam.grid import occupied_cells
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
 from activeslam.uncertainty import CRITERION_KEYS
 from activeslam.world.io import load_map
+from activeslam.world.maps import GridMap
 
 SCHEMA = "activeslam.evaluation/1"
 Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal
@@ -186,6 +195,95 @@ def _mean_std(x) -> dict[str, float]:
     return {"mean": float(x.mean()), "std": float(x.std())}  # population std, as Table 3
 
 
+# ---------------------------------------------------------------------------- maps
+@dataclasses.dataclass(frozen=True)
+class MapSpec:
+    """One map of ``--maps``, written ``MAP[@RES][@X:Y:THETA]`` (:func:`parse_map_spec`).
+
+    Attributes:
+      text: the item as given (the key of the results' ``maps``).
+      map: a built-in name or a map file (:func:`activeslam.world.io.load_map`).
+      resolution: metres per pixel, or None: a PNG/PGM map needs one, a built-in or JSON map
+        may take one, a ROS YAML sets its own.
+      start_pose: (x m, y m, theta rad) replacing the map's own start, or None: the map's
+        (a ROS YAML's or a JSON map's ``start_pose`` key, else (0, 0, 0)).
+    """
+
+    text: str
+    map: str
+    resolution: float | None = None
+    start_pose: tuple[float, float, float] | None = None
+
+    def grid(self) -> GridMap:
+        return load_map(self.map, start_pose=self.start_pose, resolution=self.resolution)
+
+
+MAP_SPEC_HELP = ("MAP[@RES][@X:Y:THETA]: a built-in name (env1, env2, env3, round) or a map file (ROS YAML, "
+                 "PNG/PGM, JSON walls), then optionally @ the resolution in "
+                 "metres per pixel (needed by a PNG/PGM map: room.png@0.05) and @ a start pose X:Y:THETA in "
+                 "metres and radians replacing the map's own (env1@-2:0:1.57, room.png@0.05@1:1:0); without one, "
+                 "a ROS YAML's start_pose key or the map's own start is used")
+
+
+def parse_map_spec(text: str, flag: str = "--maps") -> MapSpec:
+    """The :class:`MapSpec` of ``MAP[@RES][@X:Y:THETA]`` (raises :class:`EvaluationError`, one line).
+
+    A part after an ``@`` holding ``:`` is the start pose (three numbers), any other the
+    resolution (one number > 0); each at most once, in either order. A file whose name itself
+    holds an ``@`` is taken whole when it exists.
+    """
+    text = text.strip()
+    if not text:
+        raise EvaluationError(f"{flag}: an empty map")
+    if "@" not in text or os.path.exists(text):
+        return MapSpec(text, text)
+    name, *parts = text.split("@")
+    if not name:
+        raise EvaluationError(f"{flag} {text!r}: no map before '@' (write MAP[@RES][@X:Y:THETA])")
+    resolution, pose = None, None
+    for part in parts:
+        if ":" in part:
+            values = _finite_numbers(part.split(":"))
+            if pose is not None or values is None or len(values) != 3:
+                raise EvaluationError(f"{flag} {text!r}: a start pose is one @X:Y:THETA (three numbers, metres and "
+                                      f"radians), got @{part}")
+            pose = tuple(values)
+        else:
+            values = _finite_numbers([part])
+            if resolution is not None or values is None or values[0] <= 0:
+                raise EvaluationError(f"{flag} {text!r}: a resolution is one @RES (metres per pixel, a number > 0), "
+                                      f"got @{part}")
+            resolution = values[0]
+    return MapSpec(text, name, resolution, pose)
+
+
+def _finite_numbers(texts: list[str]) -> list[float] | None:
+    try:
+        values = [float(t) for t in texts]
+    except ValueError:
+        return None
+    return values if all(math.isfinite(v) for v in values) else None
+
+
+def load_grid(map: str | MapSpec | GridMap, flag: str = "--maps") -> GridMap:
+    """The :class:`~activeslam.world.maps.GridMap` of a map item (:func:`parse_map_spec`),
+    checked for the filter's resolution; raises :class:`EvaluationError` (one line)."""
+    if isinstance(map, GridMap):
+        grid, text = map, map.source
+    else:
+        spec = map if isinstance(map, MapSpec) else parse_map_spec(map, flag)
+        text = spec.text
+        try:
+            grid = spec.grid()
+        except Exception as err:  # noqa: BLE001 - any failure to load is a bad map item
+            raise EvaluationError(f"{flag} {text!r}: {' '.join(str(err).split())}") from None
+    if not math.isclose(grid.resolution, SLAMConfig().resolution, abs_tol=1e-6):
+        raise EvaluationError(
+            f"{flag} {text!r}: the SLAM needs {SLAMConfig().resolution} m cells, the map has {grid.resolution} m"
+        )
+    return grid
+
+
 # ---------------------------------------------------------------------------- the host side
 # Compiled rollouts, reused by later calls with the same policy function, env and shapes.
 _COMPILED: dict[Any, Any] = {}
@@ -214,31 +312,29 @@ def check_inputs(workdirs: Sequence[str], maps: Sequence[str], episodes: int,
         raise EvaluationError("--maps: give at least one map")
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise EvaluationError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    if len(set(maps)) != len(maps):
+        raise EvaluationError(f"--maps: {','.join(maps)} lists a map twice")
+    for m in maps:  # before the workdirs: a typo in a map item needs no training run to be found
+        load_grid(m)
     seen = set()
     for w in workdirs:
-        if not os.path.isdir(w):
-            raise EvaluationError(f"--workdir {w}: no such directory")
-        if not os.path.exists(os.path.join(w, "config.json")):
-            raise EvaluationError(f"--workdir {w}: holds no training run (no config.json)")
-        if not has_checkpoint(w):
-            raise EvaluationError(f"--workdir {w}: holds no checkpoint to evaluate")
+        check_workdir(w)
         if _norm(w) in seen:
             raise EvaluationError(f"--workdir {w}: given twice")
         seen.add(_norm(w))
     for name in names or {}:
         if _norm(name) not in seen:
             raise EvaluationError(f"--names: {name} is not one of the --workdir directories")
-    if len(set(maps)) != len(maps):
-        raise EvaluationError(f"--maps: {','.join(maps)} lists a map twice")
-    for m in maps:
-        try:
-            grid = load_map(m)
-        except Exception as err:  # noqa: BLE001 - any failure to load is a bad --maps entry
-            raise EvaluationError(f"--maps {m!r}: {' '.join(str(err).split())}") from None
-        if not math.isclose(grid.resolution, SLAMConfig().resolution, abs_tol=1e-6):
-            raise EvaluationError(
-                f"--maps {m!r}: the SLAM needs {SLAMConfig().resolution} m cells, the map has {grid.resolution} m"
-            )
+
+
+def check_workdir(workdir: str, flag: str = "--workdir") -> None:
+    """Raise :class:`EvaluationError` unless ``workdir`` holds a checkpointed training run."""
+    if not os.path.isdir(workdir):
+        raise EvaluationError(f"{flag} {workdir}: no such directory")
+    if not os.path.exists(os.path.join(workdir, "config.json")):
+        raise EvaluationError(f"{flag} {workdir}: holds no training run (no config.json)")
+    if not has_checkpoint(workdir):
+        raise EvaluationError(f"{flag} {workdir}: holds no checkpoint to evaluate")
 
 
 def _load_sources(workdirs: Sequence[str], names: dict[str, str] | None) -> list[_Source]:
@@ -287,6 +383,20 @@ def _eval_config(source: _Source, static: dict) -> TaskConfig:
     return TaskConfig(**{**trained, **static, "slam": True, "coverage": True})
 
 
+def _eval_env(source: _Source, grid: GridMap, overrides: dict | None) -> tuple[ActiveSLAMEnv, Any]:
+    """(env, params) of the evaluation in ``grid``: the training run's world and ``--set``
+    values with ``overrides`` on top, the filter and coverage on."""
+    trained = dataclasses.replace(source.policy.config, overrides={**source.policy.config.overrides,
+                                                                   **(overrides or {})})
+    static, values = trained.env_settings()
+    env = ActiveSLAMEnv(_eval_config(source, static))
+    try:
+        params = env.make_params(grid, **values)
+    except (TypeError, ValueError) as err:
+        raise EvaluationError(f"--set: {err}") from None
+    return env, params
+
+
 def _groups(sources: list[_Source]) -> list[list[_Source]]:
     groups: dict[Any, list[_Source]] = {}
     for s in sources:
@@ -302,17 +412,22 @@ def _groups(sources: list[_Source]) -> list[list[_Source]]:
 def _compiled_rollout(source: _Source, env: Any, max_steps: int, chunk_steps: int, states: Any, keys: jax.Array,
                       params: Any):
     """The AOT-compiled :func:`rollout` for these argument shapes (cached across calls)."""
-    args = (states, keys, params)
+    fn = functools.partial(rollout, env, source.policy.agent.greedy_action, max_steps=max_steps,
+                           chunk_steps=chunk_steps)
+    return _compiled(("rollout", _group_key(source), repr(env.config), max_steps, chunk_steps), fn,
+                     (states, keys, params))
+
+
+def _compiled(key: tuple, fn: Callable, args: tuple):
+    """``jit(fn)`` compiled ahead of time for ``args``' shapes, cached under ``key`` and them."""
     signature = tuple((tuple(np.shape(x)), str(getattr(x, "dtype", type(x)))) for x in jax.tree.leaves(args))
-    key = (_group_key(source), repr(env.config), max_steps, chunk_steps, jax.tree.structure(args), signature)
+    key = key + (jax.tree.structure(args), signature)
     try:
         hash(key)
     except TypeError:
         key = None
     if key is None or key not in _COMPILED:
-        fn = jax.jit(functools.partial(rollout, env, source.policy.agent.greedy_action, max_steps=max_steps,
-                                       chunk_steps=chunk_steps))
-        compiled = fn.lower(states, keys, params).compile()
+        compiled = jax.jit(fn).lower(*args).compile()
         if key is None:
             return compiled
         _COMPILED[key] = compiled
@@ -377,17 +492,11 @@ def evaluate_workdirs(
             results["agents"][label] = {"workdir": s.workdir, "agent": a,
                                         "seeds": [sd for aa, sd in s.labels if aa == a]}
     for map_name in maps:
+        grid = load_grid(map_name)
         map_entry: dict[str, Any] = {"agents": {}}
         results["maps"][map_name] = map_entry
         for group in groups:
-            trained = dataclasses.replace(group[0].policy.config, overrides={**group[0].policy.config.overrides,
-                                                                               **(overrides or {})})
-            static, values = trained.env_settings()
-            env = ActiveSLAMEnv(_eval_config(group[0], static))
-            try:
-                params = env.make_params(map_name, **values)
-            except (TypeError, ValueError) as err:
-                raise EvaluationError(f"--set: {err}") from None
+            env, params = _eval_env(group[0], grid, overrides)
             max_steps = int(params.max_steps)
             map_entry.update(max_steps=max_steps, success_coverage=float(params.success_coverage),
                              start_pose=_rounded(np.asarray(params.map.start_pose)))
@@ -463,6 +572,220 @@ def _agent_entry(rec: dict, seeds: list[int], map_name: str, label: str, workdir
         })
     return {"agent": label, "workdir": workdir, "seeds": per_seed, "summary": summary, "per_step": per_step,
             "d_opt_episodes": d_curves, "trajectories": trajectories}
+
+
+# ---------------------------------------------------------------------------- one episode, frame by frame
+@dataclasses.dataclass(frozen=True)
+class EpisodeRecord:
+    """One greedy episode with the filter on, decision by decision (host NumPy arrays): what
+    :mod:`activeslam.viz.episode` animates.
+
+    Row ``t`` of the per-decision arrays is the state after decision ``t``; row 0 is the
+    reset (the start pose, the first scan registered by every particle), so they hold
+    ``steps + 1`` rows. The maps are kept at the frames only, decisions ``frame_steps``.
+
+    Attributes:
+      map_name, agent: the map item (or the grid's source) and the agent's name.
+      train_seed, seed, episode: the trained run's seed, the evaluation seed and the episode
+        index: the episode is :func:`evaluate_workdirs`' episode ``episode`` of that run.
+      grid: the true map.
+      steps: decisions taken; extrinsic_return: sum of R_F (Eq. 11); collision, success:
+        as :func:`episode_metrics` defines them; max_steps: the decision limit it ran under.
+      action: i32[steps]; extrinsic_reward: f32[steps]; resampled: bool[steps] (decision t+1).
+      pose: f32[steps+1, 3] true poses (x m, y m, theta rad); slam_pose: f32[steps+1, 3] the
+        filter's mean (Eq. 13); sigma: f32[steps+1, 3, 3] its covariance (Eq. 14);
+        d_opt: f32[steps+1] D-opt of sigma (Eq. 3); particles: f32[steps+1, P, 3];
+        best: i32[steps+1] the particle of highest accumulated weight (the first after a
+        resampling, when all weigh the same); ranges: f32[steps+1, n_beams] the scan;
+        coverage: f32[steps+1] ground-truth coverage.
+      frame_steps: i32[F] the decision of each frame: 0, every, 2 every, ..., steps.
+      occupied, known: bool[F, H', W'] the best particle's grid at each frame: occupied as the
+        scan matcher sees it (``hits > occ_threshold * visits``) and ever visited.
+      swept: bool[F, H, W] the cells of the true map covered by then.
+      slam_origin: f32[2] the lower-left corner of the filter's grid (m); slam_resolution (m).
+      beam_angles: f32[n_beams] (rad, relative to the heading); max_range: no-return range (m).
+    """
+
+    map_name: str
+    agent: str
+    train_seed: int
+    seed: int
+    episode: int
+    grid: GridMap
+    steps: int
+    extrinsic_return: float
+    collision: bool
+    success: bool
+    max_steps: int
+    action: np.ndarray
+    extrinsic_reward: np.ndarray
+    resampled: np.ndarray
+    pose: np.ndarray
+    slam_pose: np.ndarray
+    sigma: np.ndarray
+    d_opt: np.ndarray
+    particles: np.ndarray
+    best: np.ndarray
+    ranges: np.ndarray
+    coverage: np.ndarray
+    frame_steps: np.ndarray
+    occupied: np.ndarray
+    known: np.ndarray
+    swept: np.ndarray
+    slam_origin: np.ndarray
+    slam_resolution: float
+    beam_angles: np.ndarray
+    max_range: float
+
+
+def record_rollout(env: Any, greedy_action: Callable, agent_state: Any, key: jax.Array, params: Any, max_steps: int,
+                   every: int = 1) -> tuple[dict, dict, dict]:
+    """One greedy episode of one learner with the filter on, its maps every ``every`` decisions
+    (pure; jit it with ``env``, ``greedy_action``, ``max_steps``, ``every`` static).
+
+    The same episode as :func:`rollout`'s for the same episode key (reset, step keys
+    ``fold_in(step key, t)``, the greedy action on the observation), one decision per step of
+    a ``lax.scan`` nested in chunks of ``every``, whose ends keep the best particle's grid. A
+    ``lax.cond`` skips the steps after the episode's end, which freezes the state there: the
+    chunk in which the episode ends keeps its last decision's map.
+
+    Args:
+      agent_state: one learner's state (no run axis).
+      key: the episode's typed key (:func:`episode_keys`).
+
+    Returns:
+      ``(start, steps, frames)``: ``start`` the reset's fields (those of both others, no
+      ``alive``, ``action`` nor rewards, and ``slam_origin``); ``steps`` with
+      leaves [C * every, ...] (C = ceil(max_steps / every)): ``alive`` (before the step),
+      :func:`step_record`'s fields, ``particles``, ``best``, ``ranges``; ``frames`` with leaves
+      [C, ...]: ``occupied``, ``known``, ``swept`` at each chunk's end.
+    """
+    n_chunks = -(-max_steps // every)
+    k_reset, k_steps = jax.random.split(key)
+    obs, state = env.reset(k_reset, params)
+    keys = fold_in_keys(k_steps, max_steps)
+
+    def particles_of(state, obs):
+        return dict(particles=state.slam.particles, best=jnp.argmax(state.slam.log_weights).astype(jnp.int32),
+                    ranges=obs)
+
+    def frame_of(state):
+        best = jnp.argmax(state.slam.log_weights)
+        counts = state.slam.counts[best]
+        return dict(occupied=occupied_cells(counts, params.filter.occ_threshold), known=counts[..., 1] > 0,
+                    swept=state.swept)
+
+    n = state.slam.particles.shape[0]
+    mu, sigma = pose_mean_and_covariance(state.slam.particles, jnp.full((n,), 1.0 / n))
+    # Every particle starts at the start pose: Σ = 0, and so is its D-opt.
+    start = dict(pose=state.pose, slam_pose=mu, sigma=sigma, d_opt=jnp.zeros(()), coverage=state.coverage,
+                 slam_origin=state.slam.origin, **particles_of(state, obs), **frame_of(state))
+
+    def live(carry, t):
+        obs, state, alive = carry
+        action = greedy_action(agent_state, obs[None].astype(jnp.float32))[0]
+        obs, state, reward, terminated, truncated, info = env.step(keys[jnp.minimum(t, max_steps - 1)], state,
+                                                                   action, params)
+        rec = {**step_record(action, reward, terminated, truncated, info), **particles_of(state, obs)}
+        return (obs, state, ~(terminated | truncated) & (t + 1 < max_steps)), rec
+
+    def one_step(carry, t):
+        example = jax.eval_shape(live, carry, t)[1]
+        frozen = lambda c, t: (c[:2] + (jnp.zeros((), bool),), jax.tree.map(jnp.zeros_like, example))  # noqa: E731
+        new, rec = jax.lax.cond(carry[2], live, frozen, carry, t)
+        return new, {"alive": carry[2], **rec}
+
+    def one_chunk(carry, c):
+        carry, recs = jax.lax.scan(one_step, carry, c * every + jnp.arange(every))
+        return carry, (recs, frame_of(carry[1]))
+
+    _, (steps, frames) = jax.lax.scan(one_chunk, (obs, state, jnp.ones((), bool)), jnp.arange(n_chunks))
+    steps = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), steps)  # [C, every, ...] -> [C * every, ...]
+    return start, steps, frames
+
+
+def _run_index(policy: Policy, run: int) -> int:
+    labels = policy.labels
+    if isinstance(run, bool) or not isinstance(run, (int, np.integer)) or not 0 <= run < len(labels):
+        runs = ", ".join(f"{i}: {a} seed {s}" for i, (a, s) in enumerate(labels))
+        raise EvaluationError(f"--run {run!r}: the workdir holds {len(labels)} run(s) ({runs})")
+    return int(run)
+
+
+def record_episode(policy: Policy, map: str | MapSpec | GridMap | None = None, *, run: int = 0, seed: int = 0,
+                   episode: int = 0, every: int = 1, max_steps: int | None = None,
+                   overrides: dict | None = None) -> EpisodeRecord:
+    """One greedy episode of run ``run`` of ``policy`` (:func:`activeslam.runs.checkpoints.load_policy`)
+    with the filter on, recorded decision by decision (:func:`record_rollout`).
+
+    It is :func:`evaluate_workdirs`' episode ``episode`` of that run with the same ``seed``
+    and ``overrides``: the same keys, hence the same actions, true trajectory, steps and
+    return. The filter's numbers (Σ, resamplings) agree to float precision only: XLA compiles
+    a batch of one episode differently from a larger one, and over hundreds of decisions the
+    scan matcher can amplify last-bit differences into another resampling history.
+
+    Args:
+      map: a map item (``MAP[@RES][@X:Y:THETA]``: :func:`parse_map_spec`), a GridMap, or None
+        for the run's training map (its resolution, threshold and start pose).
+      run: index into ``policy.labels``.
+      every: decisions between two frames' maps (the poses are kept at every decision).
+      max_steps: stop after this many decisions (default: the env's limit, 500).
+      overrides: ``{"SCOPE.FIELD": value}`` on top of the training run's own (``--set``).
+    """
+    run = _run_index(policy, run)
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise EvaluationError(f"--every must be an integer >= 1, got {every!r}")
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))
+                                  or max_steps < 1):
+        raise EvaluationError(f"--steps must be an integer >= 1, got {max_steps!r}")
+    if isinstance(episode, bool) or not isinstance(episode, (int, np.integer)) or episode < 0:
+        raise EvaluationError(f"--episode must be an integer >= 0, got {episode!r}")
+    if map is None:
+        grid, map_name = load_grid(policy.config.grid(), "--map"), policy.config.map
+    else:
+        grid = load_grid(map, "--map")
+        map_name = map.text if isinstance(map, MapSpec) else map if isinstance(map, str) else grid.source
+    source = _Source("", policy, {})
+    env, params = _eval_env(source, grid, overrides)
+    limit = int(params.max_steps) if max_steps is None else min(int(max_steps), int(params.max_steps))
+    agent, train_seed = policy.labels[run]
+    state = jax.tree.map(lambda x: x[run], policy.states)
+    key = episode_keys(seed, [train_seed], [episode])[0, 0]
+    fn = functools.partial(record_rollout, env, policy.agent.greedy_action, max_steps=limit, every=int(every))
+    compiled = _compiled(("record", _group_key(source), repr(env.config), limit, int(every)), fn, (state, key, params))
+    start, steps, frames = jax.device_get(compiled(state, key, params))
+    m = episode_metrics({k: v[:limit] for k, v in steps.items()}, float(params.success_coverage))
+    n = int(m["steps"])
+    per = lambda k: np.concatenate([np.asarray(start[k])[None], steps[k][:n]])  # noqa: E731 - rows 0..n
+    n_frames = -(-n // every)
+    frame = lambda k: np.concatenate([np.asarray(start[k])[None], frames[k][:n_frames]])  # noqa: E731
+    return EpisodeRecord(
+        map_name=str(map_name), agent=agent, train_seed=int(train_seed), seed=int(seed), episode=int(episode),
+        grid=grid, steps=n, extrinsic_return=float(m["return"]), collision=bool(m["collision"]),
+        success=bool(m["success"]), max_steps=limit, action=steps["action"][:n],
+        extrinsic_reward=steps["extrinsic_reward"][:n], resampled=steps["resampled"][:n], pose=per("pose"),
+        slam_pose=per("slam_pose"), sigma=per("sigma"), d_opt=per("d_opt"), particles=per("particles"),
+        best=per("best"), ranges=per("ranges"), coverage=per("coverage"),
+        frame_steps=np.minimum(np.arange(n_frames + 1) * every, n).astype(np.int32), occupied=frame("occupied"),
+        known=frame("known"), swept=frame("swept"),
+        slam_origin=np.asarray(start["slam_origin"]), slam_resolution=float(grid.resolution),
+        beam_angles=np.asarray(env.beam_angles), max_range=float(params.lidar_max_range),
+    )
+
+
+def first_episodes(workdirs: Sequence[str], maps: Sequence[str], seed: int = 0, names: dict[str, str] | None = None,
+                   *, every: int = 1, overrides: dict | None = None) -> Iterator[tuple[str, str, EpisodeRecord]]:
+    """``(map, agent label, record)`` for every map and agent of ``workdirs``: episode 0 of the
+    agent's lowest trained seed (the first trajectory :func:`evaluate_workdirs` keeps, Fig. 7),
+    recorded by :func:`record_episode` with the labels of :func:`evaluate_workdirs`."""
+    check_inputs(workdirs, maps, 1, names)
+    sources = _load_sources(workdirs, names)
+    for map_name in maps:
+        for s in sources:
+            for a, label in s.display.items():
+                run = min((i for i, (aa, _) in enumerate(s.labels) if aa == a), key=lambda i: s.labels[i][1])
+                yield map_name, label, record_episode(s.policy, map_name, run=run, seed=seed, every=every,
+                                                      overrides=overrides)
 
 
 # ---------------------------------------------------------------------------- output

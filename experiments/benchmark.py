@@ -1,18 +1,21 @@
-"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner} [--quick] [--no-write]``.
+"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,soak,progress} [--quick] [--docs]``.
 
-Prints a table and writes it into docs/BENCHMARKS.md (its own section, replaced in place),
-with the machine it ran on.
+Prints a table and writes it, with the machine it ran on, as its own section (replaced in
+place) of ``runs/benchmarks/BENCHMARKS.md`` (``--out``), or of the project's
+docs/BENCHMARKS.md with ``--docs``.
 """
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import pathlib
 import re
 import sys
 
+from experiments.cli import ArgumentParser
+
 DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "BENCHMARKS.md"
+DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "BENCHMARKS.md"
 
 
 def env_section(rows: list[dict], machine: str, command: str) -> str:
@@ -193,24 +196,78 @@ def learner_section(rows: list[dict], sb3: dict | None, machine: str, command: s
     return "\n".join(out)
 
 
-def write_section(name: str, text: str) -> None:
+def soak_section(r: dict, machine: str, command: str) -> str:
+    """The soak's section: memory at the start of the warm phase and at the end, and its slope."""
+    return "\n".join([
+        "## Soak (training loop memory)",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine}  ",
+        f"Date: {datetime.date.today().isoformat()}",
+        "",
+        f"`run_experiment` (D3QN, scaled preset: {r['num_envs']:,} envs, {r['seeds']} seed, random init, env1; CSV, "
+        "TensorBoard and checkpoint writes included) for "
+        f"{r['env_steps']:,} env steps in {r['chunks']} chunks, {r['wall_s']:.0f} s ({r['env_steps_per_s']:,.0f} "
+        "env-steps/s). Host memory is the process's resident set; device memory the bytes of all live JAX arrays, "
+        f"sampled every second. Warm = after the first chunk ({r['warm_s']:.0f} s: compilation, buffers allocated).",
+        "",
+        "| memory | warm start (MB) | end (MB) | max (MB) | slope over the second half (MB per 10⁶ env steps) |",
+        "|---|---|---|---|---|",
+        f"| host (RSS) | {r['rss_start_mb']:,.0f} | {r['rss_end_mb']:,.0f} | {r['rss_max_mb']:,.0f} | "
+        f"{r['rss_slope_mb_per_1e6']:+.2f} |",
+        f"| device (live arrays) | {r['live_start_mb']:,.1f} | {r['live_end_mb']:,.1f} | {r['live_max_mb']:,.1f} | "
+        f"{r['live_slope_mb_per_1e6']:+.3f} |",
+    ])
+
+
+def progress_section(r: dict, machine: str, command: str) -> str:
+    """The progress bar's section: its longest pauses and its cost in training throughput."""
+    train = "python -m experiments.train" + ("".join(f" {a}" for a in r["args"]) if r["args"] else "")
+    return "\n".join([
+        "## Progress bar",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine}  ",
+        f"Date: {datetime.date.today().isoformat()}",
+        "",
+        f"`{train}` run twice in subprocesses, with its progress bar and with `--no-progress` ({r['chunks']} chunks). "
+        "The bar moves on reports from inside the compiled chunk (each run's episodes, every 256 of its env steps) "
+        "and from the greedy evaluations (every 25 decisions). Pauses are the longest times between two redraws, "
+        "from the end of the first chunk (compiled) on; the final evaluation compiles its own programs.",
+        "",
+        "| longest pause in training (s) | longest pause in the final evaluation (s) | redraws | "
+        "training env-steps/s with the bar | without | cost |",
+        "|---|---|---|---|---|---|",
+        f"| {r['max_pause_training_s']:.2f} | {r['max_pause_final_evaluation_s']:.2f} | {r['redraws']} | "
+        f"{r['train_env_steps_per_s_on']:,.0f} | {r['train_env_steps_per_s_off']:,.0f} | {100 * r['cost']:+.1f} % |",
+    ])
+
+
+def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
-    doc = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nEvery figure here comes from `python -m experiments.benchmark`.\n"
+    doc = path.read_text() if path.exists() else "# Benchmarks\n\nEvery figure here comes from `python -m experiments.benchmark`.\n"
     if start in doc:
         doc = re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: block, doc, flags=re.S)
     else:
         doc = doc.rstrip() + "\n\n" + block + "\n"
-    DOC.parent.mkdir(parents=True, exist_ok=True)
-    DOC.write_text(doc)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(doc)
+    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast", "slam", "learner"], help="which benchmark to run")
+    parser = ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
+    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "soak", "progress"],
+                        help="which benchmark to run (soak: 10 million env steps of the training loop, host and device "
+                        "memory sampled; progress: the default training run with and without its progress bar)")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
-    parser.add_argument("--no-write", action="store_true", help="print only; leave docs/BENCHMARKS.md alone")
+    parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
+                        "(default %(default)s; --quick writes nothing)")
+    parser.add_argument("--docs", action="store_true", help="write into the project's docs/BENCHMARKS.md instead "
+                        "(what its figures come from; run on a quiet machine)")
     args = parser.parse_args(argv)
 
     from activeslam.bench.world import benchmark_env, raycast_accuracy
@@ -253,12 +310,25 @@ def main(argv: list[str] | None = None) -> int:
             sb3 = None
             print(note)
         text = learner_section(rows, sb3, machine, command, note)
+    elif args.what == "soak":
+        from activeslam.bench.soak import soak
+
+        machine = machine_info()
+        r = soak(200_000 if args.quick else 10_000_000)
+        text = soak_section(r, machine, command)
+    elif args.what == "progress":
+        from activeslam.bench.progress import benchmark_progress
+
+        machine = machine_info()
+        r = benchmark_progress(["--episodes", "10", "--seeds", "1"] if args.quick else [])
+        text = progress_section(r, machine, command)
     elif args.what == "raycast":
         text = raycast_section(raycast_accuracy(n_poses=30 if args.quick else 300), machine_info(), command)
     print(text)
-    if not args.no_write and not args.quick:
-        write_section(args.what, text)
-        print(f"\nwritten to {DOC}")
+    if not args.quick:
+        path = DOC if args.docs else pathlib.Path(args.out)
+        write_section(args.what, text, path)
+        print(f"\nwritten to {path}")
     return 0
 
 

@@ -14,9 +14,10 @@ random initialisation; MSE loss, PER, β annealing as in the paper. See :data:`C
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
+
+from experiments.cli import ArgumentParser
 
 CARTPOLE = dict(hidden=(128,), learning_rate=5e-4, buffer_size=50_000, batch_size=64, learning_starts=1_000,
                 target_update_period=200, init="random")
@@ -70,7 +71,7 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m experiments.cartpole", description=__doc__.split("\n\n")[0])
+    p = ArgumentParser(prog="python -m experiments.cartpole", description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=4, help="seeds trained side by side (default 4)")
     p.add_argument("--episodes", type=int, default=600, help="training episodes per seed (default 600)")
     p.add_argument("--eval-episodes", type=int, default=100, help="greedy episodes per seed (default 100)")

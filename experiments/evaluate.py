@@ -8,8 +8,11 @@ The paper's Table 3 and Fig. 6 protocol (50 episodes per seed in env1-3)::
 writes ``results.json`` (everything), ``results.csv`` (one row per map, agent and seed) and
 ``results.md`` (the tables), prints the tables, and with ``--figures DIR`` draws Fig. 6 per
 map and Fig. 7 per map and agent (``fig6_<map>.png``, ``fig7_<map>_<agent>.png``) and both
-as grids (``fig6.png``: one panel per map; ``fig7.png``: agents by maps). The library behind
-it is :mod:`activeslam.evaluation`.
+as grids (``fig6.png``: one panel per map; ``fig7.png``: agents by maps), and with
+``--video DIR`` animates the first episode of each agent's lowest seed per map
+(``<map>_<agent>.gif``, as ``python -m experiments.render`` draws it). A map of ``--maps`` may
+carry its resolution and a start pose: ``room.png@0.05@1:1:0`` (``MAP[@RES][@X:Y:THETA]``).
+The library behind it is :mod:`activeslam.evaluation`.
 """
 
 from __future__ import annotations
@@ -18,9 +21,13 @@ import argparse
 import os
 import sys
 
+from activeslam.evaluation import MAP_SPEC_HELP
+from activeslam.viz.episode import DEFAULT_EVERY, DEFAULT_FPS
+from experiments.cli import ArgumentParser
+
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m experiments.evaluate",
         description="Evaluate trained agents greedily with the particle-filter SLAM on (Placed & Castellanos "
         "2020, Table 3 and Figs. 6-7): success rate, steps, extrinsic return, collisions, resamplings, D-opt per "
@@ -29,14 +36,17 @@ def parser() -> argparse.ArgumentParser:
     )
     a = p.add_argument
     a("--workdir", required=True, help="training workdir(s) of python -m experiments.train, comma-separated")
-    a("--maps", default="env1,env2,env3", help="built-in map names (env1, env2, env3, round) or map files "
-      "(ROS YAML, JSON walls), comma-separated")
+    a("--maps", default="env1,env2,env3", help=f"maps, comma-separated, each {MAP_SPEC_HELP}")
     a("--episodes", type=int, default=50, help="greedy episodes per trained seed (paper: 50)")
     a("--seed", type=int, default=0, help="evaluation seed (resets, sensor noise, the filter)")
     a("--out", default="results.json", help="results JSON; its .csv and .md siblings are written beside it")
     a("--names", default=None, help="display labels, DIR=NAME,... (e.g. runs/d3qn_aug=D3QN‡)")
     a("--trajectories", type=int, default=1, help="episodes of the lowest seed kept in full for Fig. 7")
     a("--figures", default=None, help="also draw Fig. 6 per map and Fig. 7 per map and agent as PNGs into DIR")
+    a("--video", default=None, metavar="DIR", help="also write one animated GIF per map and agent into DIR: its "
+      "first episode of the lowest seed, true map beside the best particle's map (python -m experiments.render)")
+    a("--video-every", type=int, default=DEFAULT_EVERY, help="decisions per frame of the --video GIFs")
+    a("--video-fps", type=float, default=DEFAULT_FPS, help="frames per second of the --video GIFs")
     a("--max-envs", type=int, default=256, help="environments stepped together at most (memory: about 6.5 MB "
       "of particle maps each in env1)")
     a("--set", action="append", default=None, metavar="SCOPE.FIELD=VALUE", dest="overrides",
@@ -69,6 +79,17 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in base)
 
 
+def _safe_map(item: str) -> str:
+    """A file-name part for a --maps item: ``room.png@0.05@1:1:0`` -> ``room_0_05_1_1_0``."""
+    from activeslam.evaluation import parse_map_spec
+
+    spec = parse_map_spec(item)
+    if spec.map == spec.text:
+        return _safe(item)
+    rest = spec.text[len(spec.map) + 1:]
+    return _safe(spec.map) + "_" + "".join(c if c.isalnum() or c == "-" else "_" for c in rest)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from activeslam.evaluation import EvaluationError, check_inputs
@@ -91,31 +112,57 @@ def main(argv: list[str] | None = None) -> int:
             raise EvaluationError(f"--out {args.out} is a directory; give a file name such as results.json")
         if args.figures is not None and os.path.exists(args.figures) and not os.path.isdir(args.figures):
             raise EvaluationError(f"--figures {args.figures} exists and is not a directory")
+        if args.video is not None and os.path.exists(args.video) and not os.path.isdir(args.video):
+            raise EvaluationError(f"--video {args.video} exists and is not a directory")
+        if args.video_every < 1:
+            raise EvaluationError(f"--video-every must be >= 1, got {args.video_every}")
+        if not 0 < args.video_fps <= 50:
+            raise EvaluationError(f"--video-fps must be in (0, 50] (GIF frames last 20 ms at least), got {args.video_fps}")
     except EvaluationError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 
     from activeslam.evaluation import evaluate_workdirs, markdown_tables, write_results
+    from activeslam.runs.checkpoints import CheckpointError
 
     print(f"evaluating {', '.join(workdirs)} on {', '.join(maps)}: {args.episodes} greedy episodes per seed, SLAM on")
-    results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
-                                names=names, max_envs=args.max_envs, overrides=overrides)
+    try:
+        results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
+                                    names=names, max_envs=args.max_envs, overrides=overrides)
+    except CheckpointError as err:  # every checkpoint of a workdir unreadable (a corrupt newest one only warns)
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     paths = write_results(results, args.out)
     print(markdown_tables(results))
     print(f"results in {paths['json']}, {paths['csv']} and {paths['markdown']}")
     if args.figures is not None:
+        from activeslam.evaluation import parse_map_spec
         from activeslam.viz.figures import fig6_dopt, fig6_grid, fig7_grid, fig7_trajectory, save_figure
 
+        # Fig. 7 loads its map again by name (activeslam.viz.figures), which knows no @RES / @X:Y:THETA.
+        plain = [m for m in results["maps"] if parse_map_spec(m).map == m]
         written = [save_figure(fig6_grid(results), os.path.join(args.figures, "fig6.png"))]
-        if args.trajectories > 0:
-            written.append(save_figure(fig7_grid(results), os.path.join(args.figures, "fig7.png")))
+        if args.trajectories > 0 and plain:
+            written.append(save_figure(fig7_grid(results, maps=plain), os.path.join(args.figures, "fig7.png")))
         for m, entry in results["maps"].items():
-            written.append(save_figure(fig6_dopt(results, m), os.path.join(args.figures, f"fig6_{_safe(m)}.png")))
-            if args.trajectories > 0:
+            written.append(save_figure(fig6_dopt(results, m), os.path.join(args.figures, f"fig6_{_safe_map(m)}.png")))
+            if args.trajectories > 0 and m not in plain:
+                print(f"fig7: {m} skipped (a map with @RES or @X:Y:THETA); --video draws its episode")
+            elif args.trajectories > 0:
                 for agent in entry["agents"]:
-                    path = os.path.join(args.figures, f"fig7_{_safe(m)}_{_safe(agent)}.png")
+                    path = os.path.join(args.figures, f"fig7_{_safe_map(m)}_{_safe(agent)}.png")
                     written.append(save_figure(fig7_trajectory(results, m, agent), path))
         print(f"figures in {args.figures}: {', '.join(os.path.basename(w) for w in written)}")
+    if args.video is not None:
+        from activeslam.evaluation import first_episodes
+        from activeslam.viz.episode import save_episode_gif
+
+        written = []
+        for m, label, record in first_episodes(workdirs, maps, args.seed, names, every=args.video_every,
+                                               overrides=overrides):
+            path = os.path.join(args.video, f"{_safe_map(m)}_{_safe(label)}.gif")
+            written.append(save_episode_gif(record, path, fps=args.video_fps))
+        print(f"videos in {args.video}: {', '.join(os.path.basename(w) for w in written)}")
     return 0
 
 

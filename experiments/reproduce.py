@@ -11,7 +11,7 @@ The protocol, each step a training workdir under ``--out`` (default ``runs/repro
 5. the greedy evaluation with the SLAM on (``activeslam.evaluation``) of DQN, DDQN, D3QN,
    D3QN‡ and DQN† in env1, env2 and env3, 10 episodes per trained seed (50 per agent and map,
    the paper's 50 test episodes of Fig. 6);
-6. ``RESULTS.md`` (``--report``, default docs/RESULTS.md; ``--quick`` writes into ``--out``)
+6. ``RESULTS.md`` in ``--out`` (with ``--docs``: the project's docs/RESULTS.md)
    with Table 3 beside the paper's, the D-opt of D3QN‡ against D3QN, the paper's claims
    checked, and Figures 3-7 as PNGs in ``figures/`` beside it.
 
@@ -24,11 +24,12 @@ report and figures are always redrawn.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 import time
+
+from experiments.cli import ArgumentParser
 
 FULL = dict(episodes=500, on_episodes=250, retrain_episodes=65, ql_pre_episodes=100, ql_episodes=200, seeds=5,
             ql_seeds=1, eval_episodes=10, chunk_steps=10_000)
@@ -125,11 +126,11 @@ def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
+    p = ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="the same protocol, tiny: a few episodes, 2 seeds")
     p.add_argument("--out", default=None, help="folder of the protocol's workdirs (default runs/reproduce[-quick])")
-    p.add_argument("--report", default=None, help="where RESULTS.md goes (default docs/RESULTS.md; with --quick, "
-                   "OUT/RESULTS.md); figures go to figures/ beside it")
+    p.add_argument("--docs", action="store_true", help="write RESULTS.md and its figures into the project's docs/ "
+                   "(what docs/RESULTS.md comes from) instead of OUT/RESULTS.md and OUT/figures/")
     p.add_argument("--beyond", action="store_true", help="also train and evaluate D3QN‡ with eta = 1e-4, where "
                    "R_aug's uncertainty term is not saturated for this filter (beyond the paper; about 17 min more)")
     p.add_argument("--seed", type=int, default=0, help="first training seed and the evaluation seed (default 0)")
@@ -137,12 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     sizes = QUICK if args.quick else FULL
     out = args.out or os.path.join("runs", "reproduce-quick" if args.quick else "reproduce")
-    if args.report:
-        report = args.report
-    elif args.quick:
-        report = os.path.join(out, "RESULTS.md")
-    else:
+    if args.docs:
         report = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "RESULTS.md")
+    else:
+        report = os.path.join(out, "RESULTS.md")
     if args.seed < 0:
         print("error: --seed must be >= 0", file=sys.stderr)
         return 2
@@ -153,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         step["cfg"]["seed"] = args.seed
         step["wall_s"] = run_step(step, out, sizes, progress=not args.no_progress)
     results = evaluate(out, sizes, args.seed, [s["name"] for s in steps])
-    command = "python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
+    command = ("python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
+               + (" --docs" if args.docs else ""))
     write(report, out, results, steps, command, time.time() - t0)
     print(f"report: {report}")
     return 0

@@ -16,6 +16,7 @@ import time
 
 from activeslam.runs.config import CRITERIA, defaults
 from activeslam.task.rewards import ETA, ETA_QLEARNING
+from experiments.cli import ArgumentParser
 
 DEFAULTS = defaults()
 SET_HELP = ("set any world, reward, filter or task-shape parameter, repeatable: env.FIELD=V (world and reward "
@@ -35,7 +36,7 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m experiments.train",
         description="Train Q-learning, DQN, DDQN or D3QN (Placed & Castellanos 2020) on a lidar world, "
         "fused in JAX and vmapped over seeds. Writes CSV and TensorBoard metrics, orbax checkpoints and a "
@@ -97,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     given = {k: v for k, v in vars(args).items() if v is not None and k not in ("workdir", "resume", "no_progress")}
     from activeslam.runs.config import ConfigError, ExperimentConfig, load_config, parse_overrides
     from activeslam.runs.experiment import check_workdir
+    from activeslam.runs.lock import WorkdirBusy, check_unlocked
 
     try:
         if "overrides" in given:
@@ -115,14 +117,20 @@ def main(argv: list[str] | None = None) -> int:
             "runs", f"{config.agent.replace(',', '+')}_{os.path.splitext(os.path.basename(config.map))[0]}_"
             f"{time.strftime('%Y%m%d-%H%M%S')}"
         )
+        check_unlocked(workdir)  # a live writer's PID, rather than check_workdir's 'already holds a run'
         check_workdir(config, workdir, args.resume)
-    except ConfigError as err:
+    except (ConfigError, WorkdirBusy) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    from activeslam.runs.checkpoints import CheckpointError
     from activeslam.runs.experiment import run_experiment
 
     print(f"training {config.agent} in {config.map}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
-    run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)
+    try:  # a constant out of range (checked as the envs are built), no readable checkpoint, a writer first
+        run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)
+    except (ConfigError, CheckpointError, WorkdirBusy) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print(f"metrics, checkpoints and summary in {workdir}")
     return 0
 

@@ -36,6 +36,7 @@ def greedy_rollout(
     record: Callable[..., Any],
     step_keys: Callable[[jax.Array, int], jax.Array] = fold_in_keys,
     chunk_steps: int = 25,
+    on_chunk: Callable[[jnp.ndarray], None] | None = None,
 ) -> tuple[jnp.ndarray, Any]:
     """Greedy episodes of R agents, N episodes each, in lockstep (pure; jit it).
 
@@ -53,6 +54,8 @@ def greedy_rollout(
       step_keys: ``(key, max_steps) -> keys[max_steps]`` (static).
       chunk_steps: decisions per ``lax.scan`` chunk between the checks that every
         episode has ended (static).
+      on_chunk: called on the host (``jax.debug.callback``) after each chunk with the number
+        of decisions made so far (i32[]), e.g. to move a progress bar (static).
 
     Returns:
       ``(alive bool[R, N, max_steps], records)`` with record leaves [R, N, max_steps, ...];
@@ -95,6 +98,8 @@ def greedy_rollout(
         t0 = c * chunk_steps
         (obs, state, alive), recs = jax.lax.scan(one_step, (obs, state, alive), t0 + jnp.arange(chunk_steps))
         buffer = jax.tree.map(lambda b, x: jax.lax.dynamic_update_slice_in_dim(b, x, t0, 0), buffer, recs)
+        if on_chunk is not None:
+            jax.debug.callback(on_chunk, t0 + chunk_steps)
         return c + 1, obs, state, alive, buffer
 
     init = (jnp.zeros((), jnp.int32), obs, state, jnp.ones((r, n), bool), buffer)

@@ -10,7 +10,10 @@ only: not on the other runs vmapped beside it, nor on the chunk length, nor on d
 
 The batch of runs is sharded over the available devices (``jax.sharding``): along the run
 axis when the device count divides it (no communication at all), else along the
-environment axis when it divides that, else replicated.
+environment axis when it divides that, else replicated. The devices may belong to several
+processes (multi-controller JAX, :mod:`activeslam.agents.distributed`): each process then
+initialises and steps only the runs on its own devices, and the host reads here (``done``,
+``evaluate``, :func:`episodes_from_logs`) gather the other processes' runs.
 
 Example (CartPole)::
 
@@ -34,6 +37,7 @@ import numpy as np
 from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from activeslam.agents.distributed import host_array
 from activeslam.agents.rollout import greedy_rollout, split_keys
 from activeslam.agents.schedules import linear_epsilon
 from activeslam.agents.types import Transition
@@ -149,9 +153,13 @@ class Trainer:
         step (``StepLog.info``), e.g. D-opt and entropy from the SLAM env, for per-step
         analyses of training.
       init_policy: ``obs -> i32[] action``: pre-train the agent on it (``agent.pretrain``).
-      devices: devices to shard over (default: all).
+      devices: devices to shard over (default: all, every process's under ``jax.distributed``).
       run_params: whether ``env_params`` carries a leading run axis (see ``env_params``); the
         greedy evaluations use ``eval_params`` (shared) either way.
+      progress_every: every this many steps of a chunk, each run reports its completed episodes
+        to the host (``jax.debug.callback``), and :attr:`on_progress` (when set) receives
+        ``(step in chunk, i32[R] episodes, in no particular order)``: a progress bar that moves inside a chunk.
+        0 (default) compiles no callback. The numbers do not depend on it.
     """
 
     def __init__(
@@ -167,6 +175,7 @@ class Trainer:
         init_policy: Callable[[jnp.ndarray], jnp.ndarray] | None = None,
         devices: list | None = None,
         run_params: bool = False,
+        progress_every: int = 0,
     ):
         self.env = env
         self.train_env = auto_reset(env)
@@ -182,9 +191,15 @@ class Trainer:
         self.init_policy = init_policy
         self.devices = list(devices) if devices is not None else jax.devices()
         self.mesh = Mesh(np.asarray(self.devices), ("d",))
+        self.progress_every = int(progress_every)
+        self.on_progress: Callable[[int, np.ndarray], None] | None = None
+        # Called with the decisions made so far, every 25 steps of a greedy evaluation.
+        self.on_eval_progress: Callable[[int], None] | None = None
+        self._ticks: dict = {}
+        self._n_runs = 0
         self._chunk_fns: dict = {}
         self._eval_fns: dict = {}
-        self._init_fn = None
+        self._init_fns: dict = {}
 
     # ------------------------------------------------------------------ init
     def _init_run(self, key: jax.Array, hyper: Any, params: Any = None, source: Any = None):
@@ -230,18 +245,22 @@ class Trainer:
         whose learned parts each run starts from (``agent.transfer``: parameters, not the replay),
         instead of a fresh or pre-trained initialisation: training *on*, in another map or with
         another reward."""
-        batch = self.stack_hypers(hypers, keys.shape[0])
-        params, axis = self._params_arg(keys.shape[0])
+        n_runs = keys.shape[0]
+        params, axis = self._params_arg(n_runs)
+        args, in_axes = (keys, self.stack_hypers(hypers, n_runs), params), (0, 0, axis)
         if sources is not None:
             n = jax.tree.leaves(sources)[0].shape[0]
-            if n != keys.shape[0]:
-                raise ValueError(f"{n} source learner states for {keys.shape[0]} runs")
-            runs, metrics = jax.jit(jax.vmap(self._init_run, in_axes=(0, 0, axis, 0)))(keys, batch, params, sources)
-            return self.shard(runs), metrics
-        if self._init_fn is None:
-            self._init_fn = jax.jit(jax.vmap(self._init_run, in_axes=(0, 0, axis)))
-        runs, metrics = self._init_fn(keys, batch, params)
-        return self.shard(runs), metrics
+            if n != n_runs:
+                raise ValueError(f"{n} source learner states for {n_runs} runs")
+            args, in_axes = (*args, sources), (*in_axes, 0)
+        cache = (n_runs, sources is not None)
+        if cache not in self._init_fns:
+            # Each device computes only its own runs, which are born sharded (global arrays under
+            # jax.distributed, never whole on one host); the metrics [R] lie beside their runs.
+            fn = jax.vmap(self._init_run, in_axes=in_axes)
+            shardings = self.shardings(jax.eval_shape(fn, *args)[0])
+            self._init_fns[cache] = jax.jit(fn, out_shardings=(shardings, shardings.episodes))
+        return self._init_fns[cache](*args)
 
     def _params_arg(self, n_runs: int) -> tuple[Any, int | None]:
         """(params argument, its vmap axis): the per-run batch, or None (the shared params are
@@ -346,11 +365,37 @@ class Trainer:
         return new, log
 
     def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
-        return jax.lax.scan(lambda r, _: self._step(r, params), run, None, length=steps)
+        every = self.progress_every
+
+        def body(r, t):
+            r, log = self._step(r, params)
+            if every:  # t is shared by the vmapped runs: one report per run and tick
+                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, r.episodes),
+                             lambda: None)
+            return r, log
+
+        return jax.lax.scan(body, run, jnp.arange(steps), length=steps)
+
+    def _eval_tick(self, t):
+        if self.on_eval_progress is not None:
+            self.on_eval_progress(int(t))
+
+    def _tick(self, t, episodes):
+        # Under vmap the callback runs once per run (in any order): report a tick once all have.
+        t = int(t)
+        seen = self._ticks.setdefault(t, [])
+        seen.append(int(episodes))
+        if len(seen) == self._n_runs:
+            del self._ticks[t]
+            if self.on_progress is not None:
+                self.on_progress(t, np.asarray(seen))
 
     def run_chunk(self, runs: RunState, steps: int | None = None) -> tuple[RunState, StepLog]:
-        """Advance every run by ``steps`` (default ``chunk_steps``) env steps; logs are [R, T, ...]."""
+        """Advance every run by ``steps`` (default ``chunk_steps``) env steps; logs are [R, T, ...],
+        laid out by the compiler beside the runs that wrote them (no communication): read them on
+        the host with :func:`episodes_from_logs` or :func:`~activeslam.agents.distributed.host_array`."""
         steps = steps or self.config.chunk_steps
+        self._n_runs, self._ticks = runs.episodes.shape[0], {}
         params, axis = self._params_arg(runs.episodes.shape[0])
         if steps not in self._chunk_fns:
             shardings = self.shardings(runs)
@@ -366,7 +411,8 @@ class Trainer:
         return self._chunk_fns[steps](runs, params)
 
     def done(self, runs: RunState) -> bool:
-        return bool(np.all(np.asarray(runs.episodes) >= self.config.episodes))
+        """Whether every run has completed its episodes (every process must ask: it gathers)."""
+        return bool(np.all(host_array(runs.episodes) >= self.config.episodes))
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, runs: RunState, key: jax.Array, episodes: int | None = None) -> dict:
@@ -396,11 +442,11 @@ class Trainer:
             def episodes_of(agent_states, run_keys):
                 keys = jax.vmap(lambda k: jax.random.split(k, n))(run_keys)
                 return greedy_rollout(self.eval_env, greedy_action, agent_states, keys, self.eval_params,
-                                      self.config.eval_steps, record, step_keys=split_keys)
+                                      self.config.eval_steps, record, step_keys=split_keys, on_chunk=self._eval_tick)
 
             self._eval_fns[(name, n)] = jax.jit(episodes_of)
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_runs))
-        alive, rec = jax.device_get(self._eval_fns[(name, n)](states, keys))
+        alive, rec = jax.tree.map(host_array, self._eval_fns[(name, n)](states, keys))
         # A sequential float32 sum, step by step, as an episode accumulates its return.
         ret = np.cumsum(np.where(alive, rec["reward"], np.float32(0)), axis=-1, dtype=np.float32)[..., -1]
         last = np.maximum(alive.sum(-1) - 1, 0)[..., None]
@@ -419,7 +465,7 @@ def episodes_from_logs(logs: StepLog, env_steps_before: np.ndarray, num_envs: in
     ``terminated``, ``success``, ``env_steps`` (the run's env steps when it ended),
     ``step`` (the lockstep step of the program, ``step_before + t + 1``), ``epsilon``.
     """
-    logs = jax.tree.map(np.asarray, logs)
+    logs = jax.tree.map(host_array, logs)
     out = []
     for r in range(logs.done.shape[0]):
         t, e = np.nonzero(logs.done[r])  # row-major: by step, then env

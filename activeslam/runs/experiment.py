@@ -41,22 +41,22 @@ from activeslam.policies.heuristic import reactive_action
 from activeslam.runs.build import build
 from activeslam.runs.checkpoints import checkpoint_manager, restore_runs, save_runs
 from activeslam.runs.config import ConfigError, ExperimentConfig, has_checkpoint, load_config
+from activeslam.runs.lock import workdir_lock
 from activeslam.runs.logs import (
     CHUNK_FIELDS,
     EPISODE_FIELDS,
     append_csv,
     atomic_write,
     tensorboard_scalars,
+    tensorboard_writer,
     truncate_csv,
     truncate_step_logs,
     write_step_log,
 )
-from activeslam.runs.tensorboard import EventWriter
 from activeslam.viz import save_figure
 from activeslam.viz.training import fig4_training_curves
 
 
-# ---------------------------------------------------------------------------- building
 # ---------------------------------------------------------------------------- workdirs
 def check_workdir(config: ExperimentConfig, workdir: str, resume: bool) -> None:
     """Raise :class:`ConfigError` if ``workdir`` cannot take this run (before writing anything)."""
@@ -77,7 +77,7 @@ def check_workdir(config: ExperimentConfig, workdir: str, resume: bool) -> None:
 
 
 def restore_experiment(workdir: str) -> tuple[Trainer, Any, list[tuple[str, int]]]:
-    """The trainer and the latest checkpointed runs of a workdir (to train on from them)."""
+    """The trainer and the newest readable checkpointed runs of a workdir (to train on from them)."""
     config = load_config(workdir)
     trainer, _, hypers, labels = build(config)
     runs, _ = restore_runs(checkpoint_manager(workdir), trainer.abstract_runs(len(labels), hypers))
@@ -85,6 +85,11 @@ def restore_experiment(workdir: str) -> tuple[Trainer, Any, list[tuple[str, int]
 
 
 # ---------------------------------------------------------------------------- running
+# Env steps of a run between two progress reports from inside a chunk: about 0.1-1 s of the paper
+# preset's training and one step of the scaled preset's (see docs/BENCHMARKS.md for the cost).
+PROGRESS_ENV_STEPS = 256
+
+
 def run_experiment(
     config: ExperimentConfig,
     workdir: str,
@@ -99,9 +104,16 @@ def run_experiment(
 
     ``stop_after_chunks`` ends the call after that many chunks of this call (a stand-in for
     a killed run, for tests); ``resume`` continues from the latest checkpoint, and ends with
-    exactly the state an uninterrupted run would have.
+    exactly the state an uninterrupted run would have. The run holds ``workdir``'s lock
+    (:func:`~activeslam.runs.lock.workdir_lock`): a second writer gets
+    :class:`~activeslam.runs.lock.WorkdirBusy` before anything is written.
     """
     config.validate()
+    with workdir_lock(workdir):
+        return _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn)
+
+
+def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) -> dict:
     cfg = config.resolved()
     check_workdir(config, workdir, resume)
     trainer, keys, hypers, labels = build(cfg)
@@ -111,32 +123,37 @@ def run_experiment(
     manager = checkpoint_manager(workdir)
     t_start = time.time()
     if resume:
-        runs, meta = restore_runs(manager, trainer.abstract_runs(len(labels), hypers))
+        runs, meta = restore_runs(manager, trainer.abstract_runs(len(labels), hypers), set_aside=True, warn=print_fn)
         for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
             truncate_csv(path, fields, meta["chunk"])
         truncate_step_logs(workdir, meta["chunk"])
         print_fn(f"resumed {workdir} at chunk {meta['chunk']} (episodes {np.asarray(runs.episodes).tolist()})")
     else:
+        # The --init-from source first: an unreadable one leaves no config.json behind.
+        sources = restore_experiment(cfg.init_from)[1].agent if cfg.init_from else None
         atomic_write(os.path.join(workdir, "config.json"), json.dumps(cfg.to_json(), indent=2) + "\n")
         for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
             truncate_csv(path, fields, -1)
-        sources = restore_experiment(cfg.init_from)[1].agent if cfg.init_from else None
         runs, pre = trainer.init(keys, hypers, sources)
         meta = {"chunk": 0, "step": 0, "wall_s": 0.0, "pretrain": {k: np.asarray(v).tolist() for k, v in pre.items()}}
         if pre:
             agree = np.asarray(pre["pretrain_agreement"])
             print_fn(f"heuristic initialisation: greedy action = heuristic's on {100 * agree.mean():.1f} % of its states")
-    tb = EventWriter(os.path.join(workdir, "tb"), resume_step=meta["step"] if resume else None)
+    tb = tensorboard_writer(os.path.join(workdir, "tb"), resume_step=meta["step"] if resume else None)
     chunk, step, wall_before = meta["chunk"], meta["step"], meta["wall_s"]
     target = cfg.episodes
     eval_key = jax.random.key(cfg.seed + 1_000_003)
     last_saved = np.asarray(runs.episodes).min() // cfg.checkpoint_every
-    bar = None
+    bar, phase = None, ["evaluating"]  # the phase a greedy evaluation's progress names
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=target * len(labels), initial=int(np.minimum(np.asarray(runs.episodes), target).sum()),
                    unit="ep", desc=f"{cfg.agent} {os.path.basename(str(cfg.map))}", dynamic_ncols=True)
+        # Inside a chunk, every run reports its episodes every PROGRESS_ENV_STEPS of its env steps.
+        trainer.progress_every = max(1, -(-PROGRESS_ENV_STEPS // cfg.num_envs))
+        trainer.on_progress = lambda t, eps: bar.update(int(np.minimum(eps, target).sum()) - bar.n)
+        trainer.on_eval_progress = lambda t: bar.set_postfix_str(f"{phase[0]}: decision {t} of {cfg.eval_steps}")
     chunks_this_call = 0
     try:
         while not trainer.done(runs):
@@ -172,11 +189,12 @@ def run_experiment(
             chunks_this_call += 1
             if stop_after_chunks is not None and chunks_this_call >= stop_after_chunks and not done:
                 return {"stopped_at_chunk": chunk, "state": runs}
+        phase[0] = "final evaluation"
+        summary = _final_summary(trainer, runs, labels, cfg, eval_key, wall_before + time.time() - t_start)
     finally:
         if bar is not None:
             bar.close()
         tb.close()
-    summary = _final_summary(trainer, runs, labels, cfg, eval_key, wall_before + time.time() - t_start)
     atomic_write(os.path.join(workdir, "summary.json"), json.dumps(summary, indent=2) + "\n")
     table = format_summary(summary)
     atomic_write(os.path.join(workdir, "summary.md"), table + "\n")

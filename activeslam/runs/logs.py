@@ -1,5 +1,5 @@
 """A training run's files: CSV rows per episode and per chunk, per-step npz logs, TensorBoard
-scalars, atomic text writes."""
+scalars (tensorboardX), atomic text writes."""
 
 from __future__ import annotations
 
@@ -8,8 +8,6 @@ import os
 from typing import Any
 
 import numpy as np
-
-from activeslam.runs.tensorboard import EventWriter
 
 EPISODE_FIELDS = ["chunk", "run", "agent", "seed", "episode", "step", "env_steps", "return", "learn_return", "length",
                   "collision", "epsilon"]
@@ -90,14 +88,32 @@ def load_step_logs(workdir: str, key: str = "entropy") -> list[list[np.ndarray]]
     return out
 
 
-def tensorboard_scalars(tb: EventWriter, row: dict, episodes: list[dict]):
+def tensorboard_writer(logdir: str, resume_step: int | None = None):
+    """A tensorboardX ``SummaryWriter`` on a new ``events.out.tfevents.*`` file in ``logdir``.
+
+    A resumed run passes the step of its checkpoint: the writer then records a
+    ``SessionLog(START)`` there, which tells TensorBoard to drop the killed run's later points
+    (the chunks the resumed run redoes). Flushed at every checkpoint by the caller.
+    """
+    import time
+
+    from tensorboardX import SummaryWriter
+
+    return SummaryWriter(logdir, purge_step=resume_step, flush_secs=3600,
+                         filename_suffix=f".{os.getpid()}.{time.time_ns()}")
+
+
+def tensorboard_scalars(tb, row: dict, episodes: list[dict]):
+    """One chunk's row as ``train/*`` and ``eval/*`` scalars at its step, and every finished
+    episode's return as ``run<r>/return`` at the step it ended."""
     scalars = {
         f"train/{k}": row[k]
         for k in ("mean_return", "collision_rate", "env_steps_per_s", "loss", "q", "epsilon", "episodes")
         if row[k] != ""
     }
     scalars.update({f"eval/{k}": row[k] for k in ("eval_success_rate", "eval_return") if row[k] != ""})
-    tb.scalars(scalars, row["step"])
+    for tag, value in scalars.items():
+        tb.add_scalar(tag, float(value), int(row["step"]))
     for r, e in enumerate(episodes):
         for ret, s in zip(e["return"], e["step"]):
-            tb.scalar(f"run{r}/return", float(ret), int(s))
+            tb.add_scalar(f"run{r}/return", float(ret), int(s))

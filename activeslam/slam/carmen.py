@@ -8,8 +8,12 @@ Line formats (CARMEN 0.7, as in Radish's "corrected" logs)::
 In a FLASER line, ``x y theta`` is the (corrected) robot pose at the scan and
 ``odom_*`` the odometry pose; the ranges are in metres, beams evenly over the front
 field of view from right to left. Other messages (PARAM, NEFF, RLASER, ...) and
-comments are skipped; a malformed FLASER or ODOM line is an error naming the file and
-the line.
+comments are skipped. A malformed FLASER or ODOM line (too few fields, fewer than 2
+readings, a beam count other than the first scan's, a pose, odometry or timestamp that
+is NaN or infinite) and a truncated or corrupt gzip stream are errors naming the file
+and the line. Range readings are kept as logged: NaN, infinite or non-positive ones are
+the filter's to treat (:func:`activeslam.slam.offline.run_carmen_log` reads them as
+no-returns).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import math
+import zlib
 from pathlib import Path
 from typing import Iterable
 
@@ -67,17 +72,31 @@ class CarmenLog:
         ``fov / (n - 1)`` for an odd beam count (181, 361: both ends included) and
         ``fov / n`` for an even one (180, 360: 1 or 0.5 degree beams centred in the
         field of view), with ``fov`` from ``laser_front_laser_fov`` or 180 degrees.
+
+        Raises:
+          CarmenError: one of those PARAMs is not an angle in (0, 360] degrees.
         """
         if fov is None and "laser_front_laser_resolution" in self.params:
-            step = math.radians(float(self.params["laser_front_laser_resolution"]))
+            step = self._param_radians("laser_front_laser_resolution")
             return ((np.arange(self.n_beams) - (self.n_beams - 1) / 2) * step).astype(np.float32)
         if fov is None:
-            fov = math.radians(float(self.params.get("laser_front_laser_fov", 180.0)))
+            fov = self._param_radians("laser_front_laser_fov", "180")
         if self.n_beams % 2:  # both ends included: the simulated lidar's layout
             return lidar_beam_angles(self.n_beams, fov, xp=np).astype(np.float32)
         # CARMEN's even counts: n beams of fov / n each, centred in the field of view.
         step = fov / self.n_beams
         return ((np.arange(self.n_beams) - (self.n_beams - 1) / 2) * step).astype(np.float32)
+
+    def _param_radians(self, name: str, default: str | None = None) -> float:
+        """The PARAM ``name`` (degrees) in radians, refused unless in (0, 360]."""
+        text = self.params.get(name, default)
+        try:
+            degrees = float(text)
+        except (TypeError, ValueError):
+            degrees = math.nan
+        if not 0 < degrees <= 360:
+            raise CarmenError(f"{self.source}: PARAM {name} {text}: not an angle in (0, 360] degrees")
+        return math.radians(degrees)
 
 
 def _open(path: Path):
@@ -88,51 +107,75 @@ def _open(path: Path):
     return open(path, "rt", encoding="ascii", errors="replace")
 
 
+MIN_BEAMS = 2
+"""Fewest readings a FLASER line may have: the beam spacing needs two."""
+
+
 def read_carmen(path: str | Path) -> CarmenLog:
     """Read the FLASER scans (and ODOM messages) of a CARMEN log, plain or gzipped.
 
     Raises:
-      CarmenError: no FLASER line, a malformed line, or scans of different beam counts.
+      CarmenError: the file cannot be opened, or is a truncated or corrupt gzip stream; no
+        FLASER line; a malformed FLASER or ODOM line (see the module docstring), its
+        line number in the message.
     """
     path = Path(path)
     ranges, poses, odometry, stamps, odoms = [], [], [], [], []
     params = {}
+    first_scan = None  # (beam count, line number) of the first FLASER line
     try:
         f = _open(path)
     except OSError as e:
         raise CarmenError(f"{path}: cannot be read ({e.strerror or e})") from None
-    with f:
-        for lineno, line in enumerate(f, 1):
-            fields = line.split()
-            if not fields:
-                continue
-            kind = fields[0]
-            try:
-                if kind == "FLASER":
-                    n = int(fields[1])
-                    if n < 1 or len(fields) < 2 + n + 7:
-                        raise ValueError(f"expected {n} readings and 7 pose/time fields")
-                    ranges.append(np.asarray(fields[2 : 2 + n], np.float64))
-                    values = np.asarray(fields[2 + n : 2 + n + 7], np.float64)
-                    poses.append(values[0:3])
-                    odometry.append(values[3:6])
-                    stamps.append(values[6])
-                elif kind == "PARAM" and len(fields) >= 3:
-                    params[fields[1]] = fields[2]
-                elif kind == "ODOM":
-                    if len(fields) < 8:
-                        raise ValueError("expected x y theta tv rv accel timestamp")
-                    v = np.asarray(fields[1:8], np.float64)
-                    odoms.append((v[0], v[1], v[2], v[6]))
-            except ValueError as e:
-                raise CarmenError(f"{path}:{lineno}: malformed {kind} line ({e})") from None
+    lineno = 0
+    try:
+        with f:
+            for lineno, line in enumerate(f, 1):
+                fields = line.split()
+                if not fields:
+                    continue
+                kind = fields[0]
+                try:
+                    if kind == "FLASER":
+                        if len(fields) < 2:
+                            raise ValueError("no reading count")
+                        n = int(fields[1])
+                        if n < MIN_BEAMS:
+                            raise ValueError(f"reading count {n}: at least {MIN_BEAMS} beams are needed")
+                        if len(fields) < 2 + n + 7:
+                            raise ValueError(f"expected {n} readings and 7 pose/time fields")
+                        if first_scan is None:
+                            first_scan = (n, lineno)
+                        elif n != first_scan[0]:
+                            raise ValueError(f"{n} readings where line {first_scan[1]} has {first_scan[0]}")
+                        pose_time = fields[2 + n : 2 + n + 7]
+                        values = np.asarray(pose_time, np.float64)
+                        if not np.isfinite(values).all():
+                            raise ValueError(f"pose, odometry or timestamp not finite: {' '.join(pose_time)}")
+                        ranges.append(np.asarray(fields[2 : 2 + n], np.float64))
+                        poses.append(values[0:3])
+                        odometry.append(values[3:6])
+                        stamps.append(values[6])
+                    elif kind == "PARAM" and len(fields) >= 3:
+                        params[fields[1]] = fields[2]
+                    elif kind == "ODOM":
+                        if len(fields) < 8:
+                            raise ValueError("expected x y theta tv rv accel timestamp")
+                        v = np.asarray(fields[1:8], np.float64)
+                        if not np.isfinite(v[[0, 1, 2, 6]]).all():
+                            raise ValueError(f"pose or timestamp not finite: {' '.join(fields[1:8])}")
+                        odoms.append((v[0], v[1], v[2], v[6]))
+                except ValueError as e:
+                    raise CarmenError(f"{path}:{lineno}: malformed {kind} line ({e})") from None
+    except (EOFError, OSError, zlib.error, UnicodeError) as e:
+        # gzip raises these mid-iteration on a cut or damaged file (EOFError: cut short).
+        raise CarmenError(f"{path}:{lineno + 1}: truncated or corrupt ({type(e).__name__}: {e})") from None
     if not ranges:
         raise CarmenError(f"{path}: no FLASER line")
-    counts = {len(r) for r in ranges}
-    if len(counts) != 1:
-        raise CarmenError(f"{path}: FLASER lines with different beam counts {sorted(counts)}")
+    with np.errstate(over="ignore"):  # a reading beyond f32 reads inf: not a valid return either
+        ranges = np.stack(ranges).astype(np.float32)
     return CarmenLog(
-        ranges=np.stack(ranges).astype(np.float32),
+        ranges=ranges,
         poses=np.stack(poses),
         odometry=np.stack(odometry),
         timestamps=np.asarray(stamps, np.float64),

@@ -4,25 +4,45 @@ The first scan is registered at the known start pose (the log's first odometry p
 each later scan is processed with the odometry increment since the previous scan.
 The grid is sized from the dead-reckoned trajectory plus a margin (the estimate stays
 near the truth, dead reckoning may wander far: the grid covers both).
+
+A CARMEN run (``run_carmen_log``) checks everything before the filter starts: the output
+folder, the log (:func:`~activeslam.slam.carmen.read_carmen`), at least 2 scans, a grid the
+filter can index. Range readings that are NaN, infinite, zero or negative become
+no-returns and are counted. Its outputs are written all or nothing (``atomic_output_dir``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import os
+import secrets
+import shutil
 import time
 from pathlib import Path
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from activeslam.slam import io, metrics
-from activeslam.slam.carmen import read_carmen
+from activeslam.slam.carmen import CarmenError, read_carmen
 from activeslam.slam.filter import filter_step, reset_filter
 from activeslam.slam.host import grid_for_trajectory, params_for_log
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
 from activeslam.world.sensors import noisy_odometry
+
+MIN_SCANS = 2
+"""Fewest scans a run takes: the first registered at the start pose, one or more tracked."""
+
+MAX_GRID_CELLS = 2**31 - 1
+"""Most cells one particle's grid may have: the filter indexes cells with int32."""
+
+EXACT_ODOMETRY_ATE = 1e-3
+"""Dead reckoning's ATE (m) below which a log's odometry is taken to equal its logged poses
+(a "corrected" log: nothing for the filter to correct unless the odometry is corrupted)."""
 
 
 def corrupt_odometry(increments: np.ndarray, noise, seed: int = 0) -> np.ndarray:
@@ -166,6 +186,90 @@ def best_particle(state: FilterState) -> int:
     return int(np.argmax(np.asarray(state.log_weights)))
 
 
+def valid_readings(ranges: np.ndarray) -> np.ndarray:
+    """bool[...] readings that are finite and positive (a return, or the log's no-return value);
+    NaN, infinite, zero and negative readings are the laser driver's error codes."""
+    ranges = np.asarray(ranges)
+    return np.isfinite(ranges) & (ranges > 0)
+
+
+def invalid_as_no_return(ranges: np.ndarray, no_return: float) -> tuple[np.ndarray, int]:
+    """Readings that are not ``valid_readings`` set to the no-return value.
+
+    A bad reading says the laser saw nothing usable along the beam: read as a no-return, it
+    marks no hit and traces free space only up to ``SLAMParams.free_range`` (none for a
+    real log, ``params_for_log``), as the log's own out-of-range readings.
+
+    Args:
+      ranges: f[T, n_beams] readings (m).
+      no_return: a reading the filter takes for a no-return (``>= params.max_range``).
+    Returns:
+      (f32[T, n_beams] the readings, int how many were replaced).
+    """
+    ranges = np.asarray(ranges, np.float32)
+    valid = valid_readings(ranges)
+    return np.where(valid, ranges, np.float32(no_return)), int((~valid).sum())
+
+
+def check_output_dir(out_dir, overwrite: bool = False) -> Path:
+    """Refuse an output folder before a run rather than after it.
+
+    Raises:
+      FileExistsError: ``out_dir`` is a file, or a non-empty folder and ``overwrite`` is
+        False (with it, a run replaces the files of its names there and keeps the others).
+      PermissionError: its nearest existing parent is not a writable folder.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out}: is a file, not an output folder")
+    if out.is_dir() and not overwrite and any(out.iterdir()):
+        raise FileExistsError(f"{out}: folder is not empty (--overwrite replaces the run's files in it)")
+    parent = out.resolve()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"{out}: cannot be written ({parent} is not a writable folder)")
+    return out
+
+
+@contextlib.contextmanager
+def atomic_output_dir(out_dir, overwrite: bool = False):
+    """Write a run's files all or nothing.
+
+    Yields a new hidden folder beside ``out_dir`` to write into. When the block ends, its
+    files move into ``out_dir`` (the folder renamed into place if ``out_dir`` is absent,
+    else file by file with ``os.replace``); on an error or an interrupt it is deleted, and
+    ``out_dir`` is left as it was (absent if it was).
+    """
+    out = check_output_dir(out_dir, overwrite).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.partial-{secrets.token_hex(4)}"
+    tmp.mkdir()
+    try:
+        yield tmp
+        if out.exists():
+            for f in sorted(tmp.iterdir()):
+                os.replace(f, out / f.name)
+            tmp.rmdir()
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _check_grid(source: str, dead_reckoning: np.ndarray, margin: float, resolution: float) -> None:
+    """Refuse a trajectory whose grid the filter cannot index (absurd or over-corrupted odometry)."""
+    span = np.ptp(dead_reckoning[:, :2], axis=0) + 2 * margin
+    cells = float(np.prod(np.ceil(span / resolution)))
+    if not cells <= MAX_GRID_CELLS:
+        raise CarmenError(
+            f"{source}: the dead-reckoned trajectory spans {span[0]:.3g} x {span[1]:.3g} m, a grid of "
+            f"{cells:.3g} cells at {resolution} m, more than the filter indexes ({MAX_GRID_CELLS}); "
+            "check the odometry and its corruption"
+        )
+
+
 def run_carmen_log(
     log_path,
     out_dir=None,
@@ -180,41 +284,65 @@ def run_carmen_log(
     fov: float | None = None,
     max_scans: int | None = None,
     margin: float = 10.0,
+    overwrite: bool = False,
+    extra_outputs: Callable | None = None,
     return_result: bool = False,
 ):
     """Read a CARMEN log, (optionally) corrupt its odometry, run the filter, write the results.
 
+    Every check comes before the filter: the output folder (``check_output_dir``), the log
+    (``read_carmen``), at least ``MIN_SCANS`` scans and one valid reading, a grid of at most
+    ``MAX_GRID_CELLS`` cells. Invalid readings (``valid_readings``) become no-returns.
+
     Args:
       log_path: a CARMEN log (plain or .gz).
       out_dir: where to write ``trajectory.tum`` (one line per scan, the scan's own
-        timestamp) and ``map.yaml`` + ``map.pgm`` (the best particle's grid); None writes
-        nothing (``experiments.slam_log`` adds ``map.png``: :mod:`activeslam.viz.maps`).
+        timestamp) and ``map.yaml`` + ``map.pgm`` (the best particle's grid), all or nothing
+        (``atomic_output_dir``); None writes nothing.
       config: shapes (``n_beams`` and ``map_shape`` are set from the log).
       params: filter constants; default ``params_for_log`` (no-return at the log's
-        largest reading, ``usable_range``, ``resample_threshold``).
+        largest valid reading, ``usable_range``, ``resample_threshold``).
       odom_noise: None (use the log's odometry) or the noise of ``corrupt_odometry``.
       noise_seed: seed of the odometry corruption; seed: the filter's seed.
       fov: the laser's field of view (rad); None: from the log (``CarmenLog.beam_angles``).
       max_scans: use only the first scans.
+      overwrite: write into a non-empty ``out_dir`` (replacing the files of the same names).
+      extra_outputs: ``f(folder, summary, result, logged_poses)`` writing more files into the
+        output within the same all-or-nothing step (``experiments.slam_log`` draws
+        ``map.png``: :mod:`activeslam.viz.maps`).
     Returns:
-      a summary: scans, beams, map shape, seconds, scans_per_s, resamples, and the ATE
-      (rmse, max, rot_rmse) of the filter and of dead reckoning against the logged poses;
-      with ``return_result`` also ``(summary, LogResult, logged poses)``.
+      a summary: scans, beams, map shape, seconds, scans_per_s, resamples, the ATE
+      (rmse, max, rot_rmse) of the filter and of dead reckoning against the logged poses,
+      ``invalid_ranges`` (readings read as no-returns) and ``odometry_equals_poses``
+      (dead reckoning's ATE below ``EXACT_ODOMETRY_ATE``); with ``return_result`` also
+      ``(summary, LogResult, logged poses)``.
+    Raises:
+      CarmenError: a log that cannot be read or run (the message names the file).
+      FileExistsError, PermissionError: an ``out_dir`` that cannot be written.
     """
+    if out_dir is not None:
+        check_output_dir(out_dir, overwrite)
     log = read_carmen(log_path)
+    valid = valid_readings(log.ranges)
+    if not valid.any():
+        raise CarmenError(f"{log.source}: no range reading is finite and positive")
     ranges, poses, odometry, stamps = log.ranges, log.poses, log.odometry, log.timestamps
     if max_scans:
         ranges, poses, odometry, stamps = ranges[:max_scans], poses[:max_scans], odometry[:max_scans], stamps[:max_scans]
+    if len(ranges) < MIN_SCANS:
+        raise CarmenError(f"{log.source}: only {len(ranges)} scan to run; the filter needs at least {MIN_SCANS}")
+    largest = float(log.ranges[valid].max())
+    params = params or params_for_log(largest, usable_range, resample_threshold)
+    ranges, n_invalid = invalid_as_no_return(ranges, max(largest, float(params.max_range)))
     increments = metrics.relative_increments(odometry)
     if odom_noise is not None:
         increments = corrupt_odometry(increments, odom_noise, noise_seed)
-    params = params or params_for_log(float(log.ranges.max()), usable_range, resample_threshold)
-    result = run_filter_on_log(
-        ranges, increments, odometry[0], log.beam_angles(fov), params, config, seed=seed, margin=margin
-    )
+    resolution = (config or SLAMConfig()).resolution
+    _check_grid(log.source, metrics.dead_reckoning(odometry[0], increments), margin, resolution)
+    beam_angles = log.beam_angles(fov)
+    result = run_filter_on_log(ranges, increments, odometry[0], beam_angles, params, config, seed=seed, margin=margin)
     ate = result.ate(poses)
     shape = tuple(int(s) for s in result.state.counts.shape[1:3])
-    resolution = (config or SLAMConfig()).resolution
     summary = {
         "log": str(log_path),
         "scans": int(len(ranges)),
@@ -228,13 +356,16 @@ def run_carmen_log(
         "resamples": int(result.resampled.sum()),
         "ate_filter": {k: float(ate["filter"][k]) for k in ("rmse", "max", "rot_rmse")},
         "ate_dead_reckoning": {k: float(ate["dead_reckoning"][k]) for k in ("rmse", "max", "rot_rmse")},
+        "invalid_ranges": n_invalid,
+        "odometry_equals_poses": bool(ate["dead_reckoning"]["rmse"] < EXACT_ODOMETRY_ATE),
     }
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        best = best_particle(result.state)
-        counts = np.asarray(result.state.counts[best])
-        origin = np.asarray(result.state.origin)
-        io.write_tum(out / "trajectory.tum", stamps, result.mu)
-        io.save_slam_map(out / "map.yaml", counts, origin, resolution, float(params.occ_threshold))
+        with atomic_output_dir(out_dir, overwrite) as folder:
+            best = best_particle(result.state)
+            counts = np.asarray(result.state.counts[best])
+            origin = np.asarray(result.state.origin)
+            io.write_tum(folder / "trajectory.tum", stamps, result.mu)
+            io.save_slam_map(folder / "map.yaml", counts, origin, resolution, float(params.occ_threshold))
+            if extra_outputs is not None:
+                extra_outputs(folder, summary, result, poses)
     return (summary, result, poses) if return_result else summary

@@ -234,7 +234,8 @@ class ActiveSLAMGymEnv(gymnasium.Env):
             # JAX would clip an out-of-range index silently.
             raise ValueError(f"action must be an integer in [0, {self.action_space.n}), got {action!r}")
         if self._done:
-            gymnasium.logger.warn("step() called after the episode ended; call reset() first")
+            # The JAX env would go on moving the robot (into the wall, after a collision).
+            raise gymnasium.error.ResetNeeded(f"the episode ended ({self._done}); call reset() before step()")
         out = self._step_fn(self._key, self._state, np.int32(action), self.params)
         self._key, obs, self._state, reward, terminated, truncated, info = out
         obs, reward, terminated, truncated, info = jax.device_get((obs, reward, terminated, truncated, info))
@@ -242,7 +243,7 @@ class ActiveSLAMGymEnv(gymnasium.Env):
         self._obs = np.array(obs)
         self._trajectory.append(np.array(info["pose"]))
         terminated, truncated = bool(terminated), bool(truncated)
-        self._done = terminated or truncated
+        self._done = "terminated: a collision" if terminated else "truncated: the step limit" if truncated else False
         return np.array(obs), float(reward), terminated, truncated, info
 
     def render(self):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from typing import Sequence
 
 import jax.numpy as jnp
@@ -38,6 +39,29 @@ from scipy import ndimage
 
 # Clearance (cells) of the space outside the grid: any ray reaching it leaves for good.
 _OPEN_SPACE = 1e6
+
+
+# Above this many cells a map is accepted with a LargeMapWarning: the per-step work that scans
+# the grid (random starts, coverage, the particle maps) grows with it.
+LARGE_MAP_CELLS = 1_000_000
+
+
+class LargeMapWarning(UserWarning):
+    """A map so large that training and evaluation slow down (see :func:`large_map_note`)."""
+
+
+def large_map_note(grid: "GridMap") -> str | None:
+    """One line on a map above :data:`LARGE_MAP_CELLS` cells and the speed to expect, else None.
+
+    Measured with ``python -m experiments.train`` (D3QN, one env, 2-core CPU; docs/WORLD.md):
+    env1 (209 x 211 cells) trains at about 2,500 env-steps/s, a 2000 x 2000-cell box at about 400.
+    """
+    h, w = grid.occupancy.shape
+    if h * w <= LARGE_MAP_CELLS:
+        return None
+    return (f"{grid.source}: {h} x {w} = {h * w:,} cells, above {LARGE_MAP_CELLS:,}: training slows with the cell "
+            "count (measured on two CPU cores, one env: env1's 44,100 cells about 2,500 env-steps/s, 4,000,000 cells "
+            "about 400); a coarser resolution or a crop trains faster")
 
 
 class MapError(ValueError):
@@ -266,8 +290,12 @@ def to_map_data(grid: GridMap, pad_to: tuple[int, int] | None = None) -> MapData
     """Convert a GridMap to device arrays, padding with free cells up to ``pad_to`` (H, W).
 
     Padding is added at the top and right, so the origin and every cell index are kept.
-    The padded region is free, unreachable and reads as open space.
+    The padded region is free, unreachable and reads as open space. A map above
+    :data:`LARGE_MAP_CELLS` cells warns (:class:`LargeMapWarning`).
     """
+    note = large_map_note(grid)
+    if note is not None:
+        warnings.warn(note, LargeMapWarning, stacklevel=2)
     occ = grid.occupancy
     h, w = occ.shape
     if pad_to is not None:

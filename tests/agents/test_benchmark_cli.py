@@ -54,3 +54,17 @@ def test_section_without_sb3_carries_the_note():
     note = "torch not installed: skipping the Stable-Baselines3 DQN reference (pip install -e '.[bench]')"
     text = learner_section(ROWS[:1], None, "m", "cmd", note)
     assert note in text and "×" not in text and "SB3 2." not in text
+
+
+def test_sections_go_to_runs_unless_docs_and_are_replaced_in_place(tmp_path):
+    from experiments import benchmark
+
+    assert benchmark.DEFAULT_OUT.parts[0] == "runs" and benchmark.DOC.parent.name == "docs"
+    path = tmp_path / "B.md"
+    benchmark.write_section("env", "old env", path)
+    benchmark.write_section("slam", "slam table", path)
+    benchmark.write_section("env", "new env", path)
+    text = path.read_text()
+    assert "old env" not in text and text.count("<!-- env:start -->") == 1
+    assert text.index("new env") < text.index("slam table")  # replaced where it stood
+    assert not list(tmp_path.glob("*.tmp"))

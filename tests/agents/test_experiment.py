@@ -13,7 +13,7 @@ import pytest
 
 from activeslam.runs.config import ConfigError, ExperimentConfig
 from activeslam.runs.experiment import restore_experiment, run_experiment
-from activeslam.runs.tensorboard import EventWriter, crc32c, read_events
+from activeslam.runs.logs import tensorboard_writer
 from experiments import train as train_cli
 
 TINY = dict(agent="d3qn", map="env1", episodes=5, seeds=2, init="random", chunk_steps=16, eval_episodes=1,
@@ -76,27 +76,38 @@ def test_workdir_contents(full_run):
         ["checkpoints", "chunks.csv", "config.json", "curves.png", "episodes.csv", "summary.json", "summary.md", "tb"]))}
 
 
-def test_tensorboard_records():
-    assert crc32c(b"123456789") == 0xE3069283
-    assert crc32c(b"") == 0
+def read_events(path):
+    """The events of a TensorBoard file, decoded with tensorboardX's own protos (TFRecord framing:
+    u64 length, u32 CRC, payload, u32 CRC)."""
+    import struct
 
+    from tensorboardX.proto import event_pb2
 
-def test_tensorboard_round_trip(tmp_path):
-    with EventWriter(str(tmp_path), resume_step=7) as tb:
-        tb.scalars({"a": 1.5, "b/c": -2.0}, step=10)
-        tb.scalar("a", 3.25, step=2**40)
-    (path,) = glob.glob(str(tmp_path / "events.out.tfevents.*"))
-    events = read_events(path)
-    assert [e["step"] for e in events] == [0, 7, 10, 2**40]
-    assert events[1]["session_start"] and not events[2]["session_start"]
-    assert events[2]["scalars"] == {"a": 1.5, "b/c": -2.0} and events[3]["scalars"] == {"a": 3.25}
     with open(path, "rb") as f:
-        data = bytearray(f.read())
-    data[-5] ^= 1
-    with open(path, "wb") as f:
-        f.write(bytes(data))
-    with pytest.raises(ValueError, match="CRC"):
-        read_events(path)
+        data = f.read()
+    events, pos = [], 0
+    while pos < len(data):
+        (n,) = struct.unpack("<Q", data[pos : pos + 8])
+        e = event_pb2.Event.FromString(data[pos + 12 : pos + 12 + n])
+        events.append({"step": e.step, "file_version": e.file_version or None, "session_start": e.session_log.status == 1,
+                       "scalars": {v.tag: v.simple_value for v in e.summary.value}})
+        pos += 16 + n
+    assert pos == len(data), "a truncated record"
+    return events
+
+
+def test_tensorboard_resume_drops_the_redone_steps(tmp_path):
+    tb = tensorboard_writer(str(tmp_path), resume_step=7)
+    tb.add_scalar("a", 1.5, 10)
+    tb.add_scalar("b/c", -2.0, 10)
+    tb.add_scalar("a", 3.25, 2**40)
+    tb.close()
+    (path,) = glob.glob(str(tmp_path / "events.out.tfevents.*"))
+    events = [e for e in read_events(path) if e["scalars"] or e["session_start"]]
+    assert [e["step"] for e in events] == [7, 10, 10, 2**40]
+    assert events[0]["session_start"] and not events[1]["session_start"]
+    assert events[1]["scalars"] == {"a": 1.5} and events[2]["scalars"] == {"b/c": -2.0}
+    assert events[3]["scalars"] == {"a": 3.25}
 
 
 @pytest.mark.parametrize(

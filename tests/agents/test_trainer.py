@@ -108,3 +108,21 @@ def test_several_envs_per_learner():
     assert np.all(np.asarray(runs.episodes) >= 12)
     assert int(runs.agent.replay.size[0]) == min(512, int(runs.env_steps[0]))
     assert all(len(r) >= 12 for r in returns)
+
+
+def test_progress_reports_from_inside_a_chunk_change_no_number():
+    quiet = small_trainer(chunk_steps=150)
+    loud = small_trainer(chunk_steps=150)
+    loud.progress_every = 25
+    ticks = []
+    loud.on_progress = lambda t, eps: ticks.append((t, sorted(eps.tolist())))
+    runs_q, ret_q = train(quiet, [0, 1])
+    runs_l, ret_l = train(loud, [0, 1])
+    chex.assert_trees_all_equal(run_slice(runs_q, slice(None)), run_slice(runs_l, slice(None)))
+    assert all(np.array_equal(a, b) for a, b in zip(ret_q, ret_l))
+    chunks = len(ticks) // 6
+    assert chunks >= 1 and len(ticks) == 6 * chunks  # one report per 25 steps of every 150-step chunk
+    assert [t for t, _ in ticks[:6]] == [25, 50, 75, 100, 125, 150]
+    # Episodes reported never decrease within a chunk and end at the chunk's count.
+    per_run = np.asarray([eps for _, eps in ticks[:6]])
+    assert (np.diff(per_run, axis=0) >= 0).all()

@@ -181,7 +181,7 @@ def test_truncation_at_500_steps_counted_once():
     env.reset(seed=0)
     ends = [env.step(1)[3] for _ in range(20)]
     assert ends == [False] * 19 + [True]
-    with pytest.warns(UserWarning, match="reset"):
+    with pytest.raises(gymnasium.error.ResetNeeded, match="truncated: the step limit"):
         env.step(1)
 
 
@@ -240,3 +240,19 @@ def test_render_without_a_mode_warns_and_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+def test_steps_after_the_episode_ended_are_refused_until_reset():
+    env = gymnasium.make(ENV_ID, map="env1", disable_env_checker=True).unwrapped
+    env.reset(seed=0)
+    for _ in range(200):  # straight ahead: env1's walls stop the robot well before 200 s
+        _, _, terminated, truncated, _ = env.step(0)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    pose = np.asarray(env.state.pose).copy()
+    with pytest.raises(gymnasium.error.ResetNeeded, match="terminated: a collision"):
+        env.step(0)
+    np.testing.assert_array_equal(np.asarray(env.state.pose), pose)  # the robot did not move into the wall
+    env.reset(seed=1)
+    env.step(1)

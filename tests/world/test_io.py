@@ -320,3 +320,23 @@ def test_unknown_suffix_and_unknown_name(tmp_path):
     expect_error(lambda: load_map("env9"), "env9", "built-in", "env1, env2, env3, round")
     path = save_ros_map(builtin_map("env1"), tmp_path / "e.yaml")
     expect_error(lambda: load_map(path, resolution=0.1), "e.yaml", "resolution")
+
+
+def test_a_map_above_the_stated_size_warns_once_with_the_speed_to_expect():
+    import warnings
+
+    from activeslam.world.maps import LARGE_MAP_CELLS, LargeMapWarning, large_map_note, to_map_data
+
+    side = int(LARGE_MAP_CELLS**0.5) + 1
+    occ = np.zeros((side, side), bool)
+    occ[0, :] = True
+    big = GridMap(occupancy=occ, resolution=0.05, origin=(0.0, 0.0), start_pose=(1.0, 1.0, 0.0), source="big.png")
+    note = large_map_note(big)
+    assert note.startswith(f"big.png: {side} x {side} = {side * side:,} cells") and "env-steps/s" in note
+    small = GridMap(occupancy=occ[: side // 2], resolution=0.05, origin=(0.0, 0.0), start_pose=(1.0, 1.0, 0.0))
+    assert large_map_note(small) is None
+    with pytest.warns(LargeMapWarning, match="big.png"):
+        to_map_data(big)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        to_map_data(small)
