@@ -87,7 +87,7 @@ def dopt_table(results: dict, ours: str = "D3QN‡", base: str = "D3QN") -> tupl
 
 
 def check_claims(results: dict) -> list[dict]:
-    """The paper's claims (issue 5), each ``{"claim", "held", "numbers", "note"}``."""
+    """The paper's claims (its Sec. 4), each ``{"claim", "held", "numbers", "note"}``."""
     claims = []
     srs = {a: _summary(results, "env1", a) for a in RF_AGENTS}
     present = {a: s for a, s in srs.items() if s is not None}

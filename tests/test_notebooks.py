@@ -14,8 +14,9 @@ from nbclient import NotebookClient
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((REPO_ROOT / "notebooks").glob("*.ipynb"))
-# 03_results draws a reproduction's results: tests/test_reproduce.py runs it on the --quick output.
-RUN_HERE = [p for p in NOTEBOOKS if p.name != "03_results.ipynb"]
+# 03_results draws a reproduction's results: tests/test_reproduce.py runs it on the --quick output;
+# 04_training_run a training workdir: run here on a tiny one.
+RUN_HERE = [p for p in NOTEBOOKS if p.name not in ("03_results.ipynb", "04_training_run.ipynb")]
 # nbclient's timeout is per cell: it stops a hung cell; the total is checked after the run.
 TIMEOUT_S = 300
 
@@ -24,8 +25,8 @@ def test_there_are_notebooks():
     assert NOTEBOOKS, f"no notebooks found in {REPO_ROOT / 'notebooks'}"
 
 
-@pytest.mark.parametrize("path", RUN_HERE, ids=[p.name for p in RUN_HERE])
-def test_notebook_runs(path):
+def execute(path):
+    """Run a notebook in memory (the committed file untouched); its outputs, after checks."""
     committed = path.read_bytes()
     nb = nbformat.reads(committed.decode("utf-8"), as_version=4)
     client = NotebookClient(
@@ -41,6 +42,26 @@ def test_notebook_runs(path):
     errors = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", []) if o.output_type == "error"]
     assert not errors
     assert path.read_bytes() == committed  # executed in memory only
+    return [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
+
+
+@pytest.mark.parametrize("path", RUN_HERE, ids=[p.name for p in RUN_HERE])
+def test_notebook_runs(path):
+    execute(path)
+
+
+def test_the_training_run_notebook_takes_any_workdir(tmp_path, monkeypatch):
+    from experiments import train
+
+    work = tmp_path / "a run anywhere"
+    assert train.main(["--agent", "qlearning", "--episodes", "2", "--seeds", "1", "--eval-episodes", "1",
+                       "--workdir", str(work), "--no-progress"]) == 0
+    monkeypatch.setenv("ACTIVESLAM_WORKDIR", str(work))
+    outputs = execute(REPO_ROOT / "notebooks" / "04_training_run.ipynb")
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    assert str(work) in text and "qlearning in env1" in text
+    assert "decisions (" in text and "resamplings" in text
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 3  # curves, chunks, the episode
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
