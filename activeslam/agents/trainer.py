@@ -158,7 +158,8 @@ class Trainer:
         greedy evaluations use ``eval_params`` (shared) either way.
       progress_every: every this many steps of a chunk, each run reports its completed episodes
         to the host (``jax.debug.callback``), and :attr:`on_progress` (when set) receives
-        ``(step in chunk, i32[R] episodes, in no particular order)``: a progress bar that moves inside a chunk.
+        ``(step in chunk, i32[R] episodes, in no particular order)``: a progress bar that moves
+        inside a chunk (with several processes, process 0 receives every run's reports).
         0 (default) compiles no callback. The numbers do not depend on it.
     """
 
@@ -196,6 +197,7 @@ class Trainer:
         # Called with the decisions made so far, every 25 steps of a greedy evaluation.
         self.on_eval_progress: Callable[[int], None] | None = None
         self._ticks: dict = {}
+        self._fired: set = set()
         self._n_runs = 0
         self._chunk_fns: dict = {}
         self._eval_fns: dict = {}
@@ -381,12 +383,16 @@ class Trainer:
             self.on_eval_progress(int(t))
 
     def _tick(self, t, episodes):
-        # Under vmap the callback runs once per run (in any order): report a tick once all have.
+        # Under vmap the callback runs once per run, in any order (in a multi-process run, on process
+        # 0 only, for every run): report a tick once all have.
         t = int(t)
+        if t in self._fired:
+            return
         seen = self._ticks.setdefault(t, [])
         seen.append(int(episodes))
-        if len(seen) == self._n_runs:
+        if len(seen) >= self._n_runs:
             del self._ticks[t]
+            self._fired.add(t)
             if self.on_progress is not None:
                 self.on_progress(t, np.asarray(seen))
 
@@ -395,7 +401,7 @@ class Trainer:
         laid out by the compiler beside the runs that wrote them (no communication): read them on
         the host with :func:`episodes_from_logs` or :func:`~activeslam.agents.distributed.host_array`."""
         steps = steps or self.config.chunk_steps
-        self._n_runs, self._ticks = runs.episodes.shape[0], {}
+        self._n_runs, self._ticks, self._fired = runs.episodes.shape[0], {}, set()
         params, axis = self._params_arg(runs.episodes.shape[0])
         if steps not in self._chunk_fns:
             shardings = self.shardings(runs)

@@ -30,6 +30,8 @@ SCRIPT = textwrap.dedent(
         distributed.initialize(f"127.0.0.1:{port}", num_processes=n_proc, process_id=pid)
     assert (jax.process_count(), jax.device_count(), jax.local_device_count()) == (n_proc, n_proc, 1)
     t = small_trainer("d3qn")
+    t.progress_every, ticks = 50, []
+    t.on_progress = lambda step, eps: ticks.append((step, len(eps)))
     runs, _ = t.init(jnp.stack([jax.random.key(s) for s in (0, 1)]))
     # The train() loop of test_trainer, reading the global arrays through host_array.
     chunks, local = [], set()
@@ -46,6 +48,7 @@ SCRIPT = textwrap.dedent(
         "params": [host_array(x).astype(np.float64).sum(axis=tuple(range(1, x.ndim))).tolist()
                    for x in jax.tree.leaves(runs.agent.params)],
         "episodes": host_array(runs.episodes).tolist(),
+        "ticks": ticks[:3],  # progress reports of this process's runs, from inside the chunks
     }
     print(json.dumps(out))
     """
@@ -87,8 +90,11 @@ def test_two_processes_train_the_same_runs_as_one():
     (a, b), (ref,) = _results(two), _results(one)
     # Two global devices, one per process: each process stepped one run's shard only.
     assert a["local_runs"] == b["local_runs"] == [1] and ref["local_runs"] == [2]
+    # Progress from inside the chunks reaches process 0 (where a bar is drawn) for both runs, every 50
+    # steps of a 150-step chunk, as in one process.
+    assert a["ticks"] == ref["ticks"] == [[50, 2], [100, 2], [150, 2]] and b["ticks"] == []
     # Every process read the same whole (gathered) values.
-    assert a == b
+    assert {k: v for k, v in a.items() if k != "ticks"} == {k: v for k, v in b.items() if k != "ticks"}
     assert ref["episodes"] == a["episodes"] == [6, 6]
     # The same episodes, return for return, and the same greedy evaluation. A per-device batch
     # of one run can change XLA's fusion, hence the last bits of the parameters, nothing more.
