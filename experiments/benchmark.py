@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,soak,progress} [--quick] [--docs]``.
+"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,soak,progress,processes} [--quick] [--docs]``.
 
 Prints a table and writes it, with the machine it ran on, as its own section (replaced in
 place) of ``runs/benchmarks/BENCHMARKS.md`` (``--out``), or of the project's
@@ -243,6 +243,29 @@ def progress_section(r: dict, machine: str, command: str) -> str:
     ])
 
 
+def processes_section(rows: list[dict], machine: str, command: str) -> str:
+    """The multi-process section: the same two runs in one process, in two, on two forced devices."""
+    lines = ["| set-up | devices | total (s) | first chunk, compiling (s) | per 500-step chunk after (s) | episodes "
+             "(seed 0, seed 1) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['setup']} | {r['devices']} | {r['total_s']:.1f} | {r['first_chunk_s']:.2f} | "
+                     f"{r['steady_chunk_s']:.3f} | {r['episodes'][0]:,}, {r['episodes'][1]:,} |")
+    return "\n".join([
+        "## Training across processes (jax.distributed)",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine}  ",
+        f"Date: {datetime.date.today().isoformat()}",
+        "",
+        f"Two D3QN learners (seeds 0, 1) on the pure-JAX CartPole, {rows[0]['chunks']} chunks of 500 steps each, the "
+        "run axis sharded over the devices; two processes are started with `jax.distributed` (gloo collectives), "
+        "one CPU device and one run each, and read the logs through `process_allgather`. The faster of two "
+        "repeats. tests/agents/test_distributed.py checks that two processes train the same episodes as one.",
+        "",
+        *lines,
+    ])
+
+
 def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
@@ -259,9 +282,10 @@ def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "soak", "progress"],
+    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "soak", "progress", "processes"],
                         help="which benchmark to run (soak: 10 million env steps of the training loop, host and device "
-                        "memory sampled; progress: the default training run with and without its progress bar)")
+                        "memory sampled; progress: the default training run with and without its progress bar; processes: "
+                        "training in 1 process and in 2 with jax.distributed)")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
@@ -322,6 +346,12 @@ def main(argv: list[str] | None = None) -> int:
         machine = machine_info()
         r = benchmark_progress(["--episodes", "10", "--seeds", "1"] if args.quick else [])
         text = progress_section(r, machine, command)
+    elif args.what == "processes":
+        from activeslam.bench.distributed import benchmark_processes
+
+        machine = machine_info()
+        text = processes_section(benchmark_processes(10 if args.quick else 100, 1 if args.quick else 2), machine,
+                                 command)
     elif args.what == "raycast":
         text = raycast_section(raycast_accuracy(n_poses=30 if args.quick else 300), machine_info(), command)
     print(text)

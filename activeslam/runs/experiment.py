@@ -153,7 +153,8 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
         # Inside a chunk, every run reports its episodes every PROGRESS_ENV_STEPS of its env steps.
         trainer.progress_every = max(1, -(-PROGRESS_ENV_STEPS // cfg.num_envs))
         trainer.on_progress = lambda t, eps: bar.update(int(np.minimum(eps, target).sum()) - bar.n)
-        trainer.on_eval_progress = lambda t: bar.set_postfix_str(f"{phase[0]}: decision {t} of {cfg.eval_steps}")
+        limit = trainer.config.eval_steps
+        trainer.on_eval_progress = lambda t: bar.set_postfix_str(f"{phase[0]}: decision {t} of {limit}")
     chunks_this_call = 0
     try:
         while not trainer.done(runs):

@@ -236,3 +236,16 @@ def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
         if int(e["collision"]):
             bonus = bonus[:-1]
         np.testing.assert_allclose(float(e["learn_return"]) - float(e["return"]), bonus.sum(), rtol=1e-3, atol=1e-2)
+
+
+def test_the_progress_bar_moves_inside_chunks_and_evaluations_and_changes_nothing(full_run, tmp_path, capsys):
+    # Chunks of 600 steps: the trainer reports every 256 env steps inside each.
+    cfg = ExperimentConfig(**dict(TINY, chunk_steps=600, eval_every=1))
+    out = run_experiment(cfg, str(tmp_path / "bar"), progress=True, print_fn=lambda s: None)
+    err = capsys.readouterr().err
+    redraws = [r for r in err.replace("\n", "\r").split("\r") if r.strip()]
+    chunks = len(rows(tmp_path / "bar" / "chunks.csv"))
+    assert len(redraws) > 2 * chunks
+    assert "evaluating: decision 25 of 500" in err and "final evaluation: decision" in err
+    # The run's numbers do not depend on the chunk length nor on the reports.
+    chex.assert_trees_all_equal(jax.device_get(out["state"].agent.params), jax.device_get(full_run[1]["state"].agent.params))
