@@ -232,13 +232,17 @@ def progress_section(r: dict, machine: str, command: str) -> str:
         "",
         f"`{train}` run twice in subprocesses, with its progress bar and with `--no-progress` ({r['chunks']} chunks). "
         "The bar moves on reports from inside the compiled chunk (each run's episodes, every 256 of its env steps) "
-        "and from the greedy evaluations (every 25 decisions). Pauses are the longest times between two redraws, "
-        "from the end of the first chunk (compiled) on; the final evaluation compiles its own programs.",
+        "and from the greedy evaluations (every 25 decisions), and redraws with each (the step of the chunk, the "
+        "decision of the evaluation). The longest pause is the longest time between two redraws from the end of "
+        "the first chunk (the training program compiled) to the end of the run, the starts of the greedy "
+        "evaluations aside: there, the first time, an evaluation program compiles (the chunk's one-episode check, "
+        "the final evaluation, the heuristic's baseline); the longest of those is given beside it. The cost "
+        "compares the training env-steps/s of the two runs' chunks after the first.",
         "",
-        "| longest pause in training (s) | longest pause in the final evaluation (s) | redraws | "
+        "| longest pause (s) | longest evaluation start, compiling (s) | redraws | "
         "training env-steps/s with the bar | without | cost |",
         "|---|---|---|---|---|---|",
-        f"| {r['max_pause_training_s']:.2f} | {r['max_pause_final_evaluation_s']:.2f} | {r['redraws']} | "
+        f"| {r['max_pause_s']:.2f} | {r['max_eval_start_s']:.2f} | {r['redraws']} | "
         f"{r['train_env_steps_per_s_on']:,.0f} | {r['train_env_steps_per_s_off']:,.0f} | {100 * r['cost']:+.1f} % |",
     ])
 
@@ -263,7 +267,30 @@ def processes_section(rows: list[dict], machine: str, command: str) -> str:
         "repeats. tests/agents/test_distributed.py checks that two processes train the same episodes as one.",
         "",
         *lines,
+        "",
+        _processes_note(rows),
     ])
+
+
+def _processes_note(rows: list[dict]) -> str:
+    by = {r["setup"]: r for r in rows}
+    one, two, forced = (by.get(k) for k in ("1 process, 1 device", "2 processes, 1 device each",
+                                             "1 process, 2 forced host devices"))
+    if not (one and two and forced):
+        return ""
+    same = "the same episodes as" if two["episodes"] == forced["episodes"] else "other episodes than"
+    parted = "the same episodes" if one["episodes"] == two["episodes"] else (
+        "other episode counts (the last-bit differences of a per-device batch of one run grow, over thousands of "
+        "updates, into other actions; the short test run agrees exactly)")
+    faster = two["steady_chunk_s"] < one["steady_chunk_s"]
+    return (f"Two processes train {same} one process on two devices, and against one device {parted}. Per chunk "
+            f"they are {'faster' if faster else 'slower'} than one process ({two['steady_chunk_s']:.3f} s against "
+            f"{one['steady_chunk_s']:.3f} s) and compile for longer (two programs compiling on two cores): on one "
+            "two-core machine a single process already uses both cores, so the multi-process path is for hosts "
+            "with devices of their own, and this measures its overhead and its agreement.")
+
+
+
 
 
 def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:

@@ -24,16 +24,17 @@ import time
 
 
 def _read_redraws(stream, stamps: list):
-    # tqdm redraws with '\r'; each redraw (or line) gets the time it arrived.
-    buf = b""
+    # tqdm redraws as "\r" + the bar in one write: each redraw is stamped with the time its "\r"
+    # (or the newline before it) arrived, and keeps the text that follows.
+    buf, start = b"", time.perf_counter()
     while True:
         ch = stream.read(1)
-        if not ch:
-            break
-        if ch in (b"\r", b"\n"):
+        if ch in (b"\r", b"\n", b""):
             if buf.strip():
-                stamps.append((time.perf_counter(), buf.decode(errors="replace")))
-            buf = b""
+                stamps.append((start, buf.decode(errors="replace")))
+            if not ch:
+                break
+            buf, start = b"", time.perf_counter()
         else:
             buf += ch
 
@@ -59,8 +60,16 @@ def _run(args: list[str], workdir: str, progress: bool) -> dict:
             "train_env_steps_per_s": steps / seconds if seconds else float("nan")}
 
 
-def _max_gap(stamps: list) -> float:
-    return max((b - a for a, b in zip(stamps, stamps[1:])), default=float("nan"))
+def _gaps(stamps: list) -> tuple[float, float]:
+    """(longest pause between redraws, the starts of evaluations aside; longest such start).
+
+    A greedy evaluation's first report ("decision 25 of ...") ends the pause in which, the first
+    time, its program compiled (the chunk's one-episode check, the final evaluation, the
+    heuristic's baseline)."""
+    other, starts = [0.0], [0.0]
+    for (a, _), (b, text) in zip(stamps, stamps[1:]):
+        (starts if "decision 25 of" in text else other).append(b - a)
+    return max(other), max(starts)
 
 
 def benchmark_progress(args: list[str] | None = None) -> dict:
@@ -70,14 +79,11 @@ def benchmark_progress(args: list[str] | None = None) -> dict:
         off = _run(args, os.path.join(tmp, "off"), progress=False)
         on = _run(args, os.path.join(tmp, "on"), progress=True)
     stamps = on["stamps"]
-    # After chunk 1 the bar's postfix shows the chunk's env-steps/s; the final evaluation's names itself.
-    first = next((i for i, (_, s) in enumerate(stamps) if "env-steps/s" in s), None)
-    final = next((i for i, (_, s) in enumerate(stamps) if "final evaluation" in s), len(stamps))
-    training = [t for t, _ in stamps[first:final]] if first is not None else []
-    evaluation = [t for t, _ in stamps[final:]]
+    # From the end of chunk 1 (the training program compiled: the bar's postfix shows its env-steps/s).
+    first = next((i for i, (_, s) in enumerate(stamps) if "env-steps/s" in s), len(stamps))
+    pause, start = _gaps(stamps[first:])
     return {
-        "args": args, "chunks": on["chunks"], "redraws": len(stamps),
-        "max_pause_training_s": _max_gap(training), "max_pause_final_evaluation_s": _max_gap(evaluation),
+        "args": args, "chunks": on["chunks"], "redraws": len(stamps), "max_pause_s": pause, "max_eval_start_s": start,
         "train_env_steps_per_s_on": on["train_env_steps_per_s"], "train_env_steps_per_s_off": off["train_env_steps_per_s"],
         "cost": off["train_env_steps_per_s"] / on["train_env_steps_per_s"] - 1,
         "wall_s_on": on["wall_s"], "wall_s_off": off["wall_s"],

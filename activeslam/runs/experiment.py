@@ -152,9 +152,14 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
                    unit="ep", desc=f"{cfg.agent} {os.path.basename(str(cfg.map))}", dynamic_ncols=True)
         # Inside a chunk, every run reports its episodes every PROGRESS_ENV_STEPS of its env steps.
         trainer.progress_every = max(1, -(-PROGRESS_ENV_STEPS // cfg.num_envs))
-        trainer.on_progress = lambda t, eps: bar.update(int(np.minimum(eps, target).sum()) - bar.n)
-        limit = trainer.config.eval_steps
-        trainer.on_eval_progress = lambda t: bar.set_postfix_str(f"{phase[0]}: decision {t} of {limit}")
+        limit, last_row = trainer.config.eval_steps, [""]
+
+        def on_progress(t, eps):  # the step too: the bar moves while no episode ends
+            bar.update(int(np.minimum(eps, target).sum()) - bar.n)
+            bar.set_postfix_str(f"{last_row[0]}chunk {chunk + 1}, step {t} of {cfg.chunk_steps}")
+
+        trainer.on_progress = on_progress
+        trainer.on_eval_progress = lambda t: bar.set_postfix_str(f"{last_row[0]}{phase[0]}: decision {t} of {limit}")
     chunks_this_call = 0
     try:
         while not trainer.done(runs):
@@ -179,6 +184,7 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
             tensorboard_scalars(tb, row, episodes)
             if bar is not None:
                 bar.update(int(np.minimum(np.asarray(runs.episodes), target).sum()) - bar.n)
+                last_row[0] = _postfix(row) + "; "
                 bar.set_postfix_str(_postfix(row), refresh=True)
             done = trainer.done(runs)
             now_saved = np.asarray(runs.episodes).min() // cfg.checkpoint_every
