@@ -57,6 +57,7 @@ def _safe(name: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from activeslam.evaluation import EvaluationError, check_workdir, load_grid
+    from activeslam.runs.checkpoints import CheckpointError
     from activeslam.runs.config import ConfigError, parse_overrides
 
     try:
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.map is not None:
             load_grid(args.map, "--map")
         from activeslam.evaluation import record_episode
-        from activeslam.runs.checkpoints import CheckpointError, load_policy
+        from activeslam.runs.checkpoints import load_policy
 
         t0 = time.perf_counter()
         policy = load_policy(args.workdir)

@@ -194,7 +194,8 @@ class Trainer:
         self.mesh = Mesh(np.asarray(self.devices), ("d",))
         self.progress_every = int(progress_every)
         self.on_progress: Callable[[int, np.ndarray], None] | None = None
-        # Called with the decisions made so far, every 25 steps of a greedy evaluation.
+        # Called with the decisions made so far, every 25 steps of a greedy evaluation (compiled in
+        # only while set).
         self.on_eval_progress: Callable[[int], None] | None = None
         self._ticks: dict = {}
         self._fired: set = set()
@@ -439,7 +440,9 @@ class Trainer:
     def _evaluate(self, name: Any, greedy_action: Callable, states: Any, n_runs: int, key: jax.Array,
                   episodes: int | None) -> dict:
         n = episodes or self.config.eval_episodes
-        if (name, n) not in self._eval_fns:
+        # The reports are compiled in only while someone listens (a progress bar).
+        tick = self._eval_tick if self.on_eval_progress is not None else None
+        if (name, n, tick is None) not in self._eval_fns:
 
             def record(action, reward, terminated, truncated, info):
                 return {"reward": _info_value(info, "extrinsic_reward", reward).astype(jnp.float32),
@@ -448,11 +451,11 @@ class Trainer:
             def episodes_of(agent_states, run_keys):
                 keys = jax.vmap(lambda k: jax.random.split(k, n))(run_keys)
                 return greedy_rollout(self.eval_env, greedy_action, agent_states, keys, self.eval_params,
-                                      self.config.eval_steps, record, step_keys=split_keys, on_chunk=self._eval_tick)
+                                      self.config.eval_steps, record, step_keys=split_keys, on_chunk=tick)
 
-            self._eval_fns[(name, n)] = jax.jit(episodes_of)
+            self._eval_fns[(name, n, tick is None)] = jax.jit(episodes_of)
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_runs))
-        alive, rec = jax.tree.map(host_array, self._eval_fns[(name, n)](states, keys))
+        alive, rec = jax.tree.map(host_array, self._eval_fns[(name, n, tick is None)](states, keys))
         # A sequential float32 sum, step by step, as an episode accumulates its return.
         ret = np.cumsum(np.where(alive, rec["reward"], np.float32(0)), axis=-1, dtype=np.float32)[..., -1]
         last = np.maximum(alive.sum(-1) - 1, 0)[..., None]
