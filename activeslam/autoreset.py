@@ -59,6 +59,13 @@ class AutoResetWrapper:
             AutoResetInfo(final_obs=obs, step=info),
         )
 
+    def step_held(self, key: jax.Array, state: Any, action: Any, params: Any, hold: jnp.ndarray):
+        """``step``, except that where ``hold`` (bool[]) the state comes back unchanged (a
+        trainer's finished runs). An override may do it without reading the whole state."""
+        obs, new_state, reward, terminated, truncated, info = self.step(key, state, action, params)
+        new_state = jax.tree.map(lambda n, o: jnp.where(hold, o, n), new_state, state)
+        return obs, new_state, reward, terminated, truncated, info
+
     def reset_done(self, key: jax.Array, spare_key: jax.Array, done: jnp.ndarray, state: Any, params: Any):
         """(first observation, state) of a new episode where ``done``; ``state`` elsewhere.
 

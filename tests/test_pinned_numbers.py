@@ -1,6 +1,8 @@
 """A short training run's numbers, recorded before the package was re-layered: the same
 seeds give the same episodes, evaluations and updates (on one machine; the update losses to
-1e-4, since XLA's CPU numerics may differ between CPU models)."""
+1e-4, since XLA's CPU numerics may differ between CPU models). The augmented run's R_aug
+numbers were recorded again when the filter took gmapping's update schedule (its Σ changed;
+its R_F episodes did not)."""
 
 from __future__ import annotations
 
@@ -15,8 +17,8 @@ from activeslam.runs.experiment import run_experiment
 
 RF_RUNS = [{"success_rate": 1.0, "return": 367.70025634765625, "steps": 500.0, "env_steps": 105}, {"success_rate": 1.0, "return": 367.70025634765625, "steps": 500.0, "env_steps": 162}]
 RF_EPISODES = [["-96.5999984741211", "-96.5999984741211", "17"], ["-96.94999694824219", "-96.94999694824219", "24"], ["-99.5999984741211", "-99.5999984741211", "14"], ["-97.5", "-97.5", "14"], ["-94.0", "-94.0", "28"], ["-97.19999694824219", "-97.19999694824219", "8"], ["-88.95000457763672", "-88.95000457763672", "32"], ["-94.80000305175781", "-94.80000305175781", "23"], ["-95.25", "-95.25", "11"], ["-93.44999694824219", "-93.44999694824219", "17"], ["-96.75", "-96.75", "20"], ["-88.20000457763672", "-88.20000457763672", "59"]]
-AUG_RUNS = [{"success_rate": 1.0, "return": 306.800048828125, "steps": 500.0, "env_steps": 37}]
-AUG_EPISODES = [["-96.5999984741211", "-80.5999984741211", "17"], ["-99.4000015258789", "-90.4000015258789", "10"], ["-99.4000015258789", "-90.4000015258789", "10"]]
+AUG_RUNS = [{"success_rate": 1.0, "return": 307.85009765625, "steps": 500.0, "env_steps": 37}]
+AUG_EPISODES = [["-96.5999984741211", "-80.60404968261719", "17"], ["-99.4000015258789", "-90.4000015258789", "10"], ["-99.4000015258789", "-90.4000015258789", "10"]]
 LEARN_CHUNKS = [["0", "", "", "-93.91000366210938"], ["1", "328.5482177734375", "19.741165161132812", "-80.9222183227539"], ["500", "191.972412109375", "13.986371040344238", "-41.025081634521484"], ["500", "123.11620330810547", "13.400818824768066", "12.649795532226562"]]
 
 

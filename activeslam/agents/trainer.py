@@ -316,8 +316,11 @@ class Trainer:
         key, k_act, k_env, k_learn = jax.random.split(jax.random.wrap_key_data(run.key), 4)
         epsilon = linear_epsilon(run.episodes, cfg.epsilon_start, cfg.epsilon_end, cfg.exploration_episodes)
         action = self.agent.act(run.agent, run.obs, k_act, epsilon)
-        obs, env_state, reward, terminated, truncated, info = jax.vmap(self.train_env.step, in_axes=(0, 0, 0, None))(
-            jax.random.split(k_env, e), run.env_state, action, params
+        # A finished run's environments are held: their state comes back unchanged (the
+        # task does it without copying its particle maps).
+        obs, env_state, reward, terminated, truncated, info = jax.vmap(
+            self.train_env.step_held, in_axes=(0, 0, 0, None, None))(
+            jax.random.split(k_env, e), run.env_state, action, params, ~active
         )
         learn_reward = reward.astype(jnp.float32)
         reward = _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32)
@@ -356,7 +359,7 @@ class Trainer:
         )
         new = RunState(
             agent=agent_state,  # masked inside learn()
-            env_state=keep(env_state, run.env_state),
+            env_state=env_state,  # held by the env where not active
             obs=keep(obs.astype(jnp.float32), run.obs),
             key=jnp.where(active, jax.random.key_data(key), run.key),
             episodes=run.episodes + jnp.where(active, done.sum(), 0).astype(jnp.int32),

@@ -2,25 +2,38 @@
 
 One call of :func:`filter_step` processes one odometry increment and one scan:
 
-1. **motion**: every particle draws its pose from gmapping's motion model (``motion.py``);
-2. **scan matching**: each particle's pose is refined by hill climbing on its own map,
+1. **motion** (every step): every particle draws its pose from gmapping's motion model
+   (``motion.py``); the distance and rotation travelled since the last update accumulate;
+2. **update schedule**: the step is an *update* when the odometry has travelled
+   ``linear_update`` (1 m) or turned ``angular_update`` (0.5 rad) since the last update, or
+   after ``temporal_update`` steps (off by default), as gmapping's ROS node. Only an update
+   runs steps 3-6; between updates the particles diffuse under the motion model alone;
+3. **scan matching**: each particle's pose is refined by hill climbing on its own map,
    falling back to the motion-model pose when the best score is not above ``min_score``
    (``scan_matcher.py``);
-3. **weights**: the log-likelihood of the scan at the refined pose is added to the
+4. **weights**: the log-likelihood of the scan at the refined pose is added to the
    particle's log-weight; the normalised weights are
    ``w̄ ∝ exp((log w - max log w) / (ogain * n))`` and ``N_eff = 1 / Σ w̄²``;
-4. **resampling** (systematic) when ``N_eff < resample_threshold * n`` (the paper: n/4); the
+5. **resampling** (systematic) when ``N_eff < resample_threshold * n`` (the paper: n/4); the
    log-weights restart at zero. Surviving particles keep their slot and their map; only
    the slots of discarded particles receive a copy of a survivor's map;
-5. **posterior**: the weighted mean pose μ and covariance Σ of the particles (Eq. 13-14),
-   with a circular mean for θ and wrapped residuals, after resampling;
 6. **mapping**: the scan is added to every particle's map at its pose (``grid.py``).
+
+The **posterior** (Eq. 13-14), every step: the weighted mean pose μ and covariance Σ of the
+particles with their normalised weights (a circular mean for θ, wrapped residuals); at an
+update, of the matched particles with the new weights *before* resampling (as Eq. 14 is
+written: after resampling, most particles are copies and Σ is singular); otherwise of the
+particles after the motion step. Σ thus grows with travel between updates and shrinks at
+them.
 
 Everything is a pure function of arrays with static shapes; vmap it over environments
 (``jax.vmap(filter_step, in_axes=(0, 0, 0, 0, None, None, None))``) and it compiles once.
-The map copies of step 4 are done in place, inside a loop over the copies actually
-needed, also under vmap (a custom batching rule), so that a batch of filters does not
-copy every map at every step.
+Under ``vmap``, a per-environment branch would become a select that runs both sides, so
+the update (steps 3-6) is batched by hand (a custom batching rule): the environments due
+an update this step are gathered, ``SLAMConfig.update_lanes(batch)`` at a time, in as many
+passes as needed, and matched and mapped in place on the batch's maps. The cost of a
+batched step follows the number of updates due, not the batch size; nothing is skipped.
+The map copies of step 5 are made in place too, in a loop over the copies needed.
 
 Example::
 
@@ -30,7 +43,7 @@ Example::
     config, params = SLAMConfig(map_shape=(240, 240)), SLAMParams()
     state = reset_filter(key, config, params, pose0, origin, ranges0, beam_angles)
     state, info = filter_step(key, state, odom_delta, ranges, beam_angles, params, config)
-    info.mu, info.sigma, info.n_eff, info.resampled, info.criteria["d_opt"]
+    info.mu, info.sigma, info.n_eff, info.updated, info.resampled, info.criteria["d_opt"]
 """
 
 from __future__ import annotations
@@ -238,6 +251,10 @@ def init_filter(config: SLAMConfig, pose: jnp.ndarray, origin: jnp.ndarray) -> F
         origin=jnp.asarray(origin, jnp.float32),
         step=jnp.zeros((), jnp.int32),
         n_resamples=jnp.zeros((), jnp.int32),
+        n_updates=jnp.zeros((), jnp.int32),
+        travel=jnp.zeros((), jnp.float32),
+        turn=jnp.zeros((), jnp.float32),
+        since=jnp.zeros((), jnp.int32),
     )
 
 
@@ -305,9 +322,155 @@ def reset_where(
         origin=state.origin,
         step=jnp.where(done, 0, state.step),
         n_resamples=jnp.where(done, 0, state.n_resamples),
+        n_updates=jnp.where(done, 0, state.n_updates),
+        travel=jnp.where(done, 0.0, state.travel),
+        turn=jnp.where(done, 0.0, state.turn),
+        since=jnp.where(done, 0, state.since),
     )
     masked = jnp.where(done, jnp.asarray(ranges, jnp.float32), jnp.nan)
     return register_scan(key, fresh, masked, beam_angles, params, config)
+
+
+def update_due(state: FilterState, odom_delta: jnp.ndarray, params: SLAMParams):
+    """Accumulate an odometry increment and decide whether this step is an update.
+
+    Returns:
+      (due bool[], travel f32[], turn f32[], since i32[]): the totals *including* this step
+      (gmapping's ``m_linearDistance``, ``m_angularDistance``; reset at an update by the caller).
+    """
+    travel = state.travel + jnp.hypot(odom_delta[0], odom_delta[1])
+    turn = state.turn + jnp.abs(wrap_angle(odom_delta[2]))
+    since = state.since + 1
+    temporal = (params.temporal_update > 0) & (since >= params.temporal_update)
+    due = (travel >= params.linear_update) | (turn >= params.angular_update) | temporal
+    return due, travel, turn, since
+
+
+def _lanes(order, c, k, b):
+    """The filters of pass ``c``: indices i32[k] (``b`` where the pass has no filter), clipped, valid."""
+    idx = jax.lax.dynamic_slice(order, (c * k,), (k,))
+    return idx, jnp.minimum(idx, b - 1), idx < b
+
+
+def _update_batch(due, keys, drawn, log_weights, counts, match, origin, ranges, beam_angles, params, config, impl):
+    """Steps 3-6 of the module docstring for the due filters of a batch, in place.
+
+    Every argument has a leading batch axis B (``params``' leaves included); ``keys`` is the
+    key data of (resampling key, mapping key) per filter. Returns, per filter, the poses
+    before resampling, the new log-weights, normalised weights, N_eff, whether it resampled,
+    the resampling sources, the matcher's scores, likelihoods, acceptances and evaluations,
+    the poses after resampling, and the maps.
+    """
+    b, p = drawn.shape[:2]
+    h, w = config.map_shape
+    hw = h * w
+    if b * p * hw >= 2**31:
+        raise ValueError(f"{b} filters x {p} particles x {hw} cells exceed int32 cell indices; use smaller batches")
+    k = config.update_lanes(b)
+    passes = -(-b // k)
+    keys = jax.random.wrap_key_data(keys, impl=impl)
+    count = jnp.sum(due.astype(jnp.int32))
+    # One pass of padding beyond the last: with a single possible pass (k = b), the slice of
+    # the due filters would start at a constant 0, the loop's whole body would be invariant
+    # and XLA would hoist it out of the loop, running it even when nothing is due.
+    order = jnp.nonzero(due, size=(passes + 1) * k, fill_value=b)[0].astype(jnp.int32)
+    n_passes = (count + k - 1) // k
+    slot_of = lambda e: e[:, None] * p + jnp.arange(p, dtype=jnp.int32)  # noqa: E731
+    match_rows = match.reshape(b * p * hw, 2)
+    lanes_of = lambda e: jax.tree.map(lambda a: a[e], params)  # noqa: E731
+
+    # 3-4. Matching and weights, pass by pass (reads the maps only).
+    def match_pass(c, carry):
+        poses, lw, score, loglik, matched, evaluations = carry
+        idx, e, _ = _lanes(order, c, k, b)
+        prm = lanes_of(e)
+        r, angles, org, start = ranges[e], beam_angles[e], origin[e], drawn[e]
+        usable = jax.vmap(scan_matcher.usable_beams)(r, prm)
+        bx, by = jax.vmap(scan_matcher.beam_points)(r, angles, usable)
+        slots = slot_of(e)
+        climb = lambda org, pose, bx, by, usable, prm, slot: scan_matcher.hill_climb(  # noqa: E731
+            match_rows, org, pose, bx, by, usable, prm, config, slot)
+        climb = jax.vmap(jax.vmap(climb, in_axes=(None, 0, None, None, None, None, 0)))
+        pose_m, sc, ev = climb(org, start, bx, by, usable, prm, slots)
+        ok = sc > prm.min_score[:, None]
+        pz = jnp.where(ok[..., None], pose_m, start)
+        pz = pz.at[..., 2].set(wrap_angle(pz[..., 2]))
+
+        def likelihood(org, pose, bx, by, usable, prm, slot):
+            d2 = scan_matcher.endpoint_sq_distance(
+                match_rows, org, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config, slot)
+            return scan_matcher.scan_likelihood(d2, usable, prm)
+
+        ll = jax.vmap(jax.vmap(likelihood, in_axes=(None, 0, None, None, None, None, 0)))(org, pz, bx, by, usable, prm, slots)
+        put = lambda a, v: a.at[idx].set(v, mode="drop")  # noqa: E731
+        return (put(poses, pz), put(lw, log_weights[e] + ll), put(score, sc), put(loglik, ll), put(matched, ok),
+                put(evaluations, ev))
+
+    zeros = jnp.zeros((b, p), jnp.float32)
+    init = (drawn, log_weights, zeros, zeros, jnp.zeros((b, p), bool), jnp.zeros((b, p), jnp.int32))
+    poses, lw, score, loglik, matched, evaluations = jax.lax.fori_loop(0, n_passes, match_pass, init)
+
+    # 4-5. Weights and resampling decisions of every filter (cheap; unchanged where not due).
+    gain = 1.0 / (params.ogain * p)
+    weights = jax.vmap(normalised_weights)(lw, gain)
+    n_eff = jax.vmap(effective_sample_size)(weights)
+    resampled = due & (n_eff < params.resample_threshold * p)
+    drawn_idx = jax.vmap(systematic_resample)(keys[:, 0], weights)
+    src = jnp.where(resampled[:, None], jax.vmap(slot_sources)(drawn_idx), jnp.arange(p, dtype=jnp.int32))
+    after = jnp.take_along_axis(poses, src[..., None], axis=1)
+    counts, match = _copy_slots_loop((counts, match), src)
+
+    # 6. Mapping, pass by pass, in place.
+    def map_pass(c, carry):
+        count_rows, match_rows = carry
+        idx, e, valid = _lanes(order, c, k, b)
+        prm = lanes_of(e)
+        pkeys = jax.vmap(lambda key: jax.random.split(key, p))(keys[e, 1])
+        cells = lambda key, org, pose, r, angles, prm: grid.scan_cells(key, org, pose, r, angles, prm, config)  # noqa: E731
+        free, hit_index, update, hi, hj, hit = jax.vmap(jax.vmap(cells, in_axes=(0, None, 0, None, None, None)))(
+            pkeys, origin[e], after[e], ranges[e], beam_angles[e], prm)
+        slots = slot_of(e)
+        total = b * p * hw
+
+        def rows(local):
+            ok = valid.reshape((-1,) + (1,) * (local.ndim - 1)) & (local < hw)
+            return jnp.where(ok, slots.reshape(slots.shape + (1,) * (local.ndim - 2)) * hw + local, total).reshape(-1)
+
+        if config.n_free_samples:
+            count_rows = count_rows.at[rows(free), 1].add(1.0, mode="drop")
+        count_rows = count_rows.at[rows(hit_index)].add(update.reshape(-1, 4), mode="drop")
+        offers = lambda org, hi, hj, hit, prm, slot: grid.match_offers(  # noqa: E731
+            count_rows, match_rows, org, hi, hj, hit, prm, config, slot)
+        index, values = jax.vmap(jax.vmap(offers, in_axes=(None, 0, 0, 0, None, 0)))(
+            origin[e], hi, hj, hit & valid[:, None, None], prm, slots)
+        match_rows = match_rows.at[rows(index)].set(values.reshape(-1, 2), mode="drop")
+        return count_rows, match_rows
+
+    count_rows, match_rows = jax.lax.fori_loop(
+        0, n_passes, map_pass, (counts.reshape(b * p * hw, 4), match.reshape(b * p * hw, 2)))
+    counts, match = count_rows.reshape(counts.shape), match_rows.reshape(match.shape)
+    return poses, lw, weights, n_eff, resampled, src, score, loglik, matched, evaluations, after, counts, match
+
+
+@functools.lru_cache(maxsize=None)
+def _scheduled_update(config: SLAMConfig, impl: str):
+    """``_update_batch`` for ``config``, with a batching rule that folds new batch axes into
+    the leading one (nested vmaps: one batch of B1 * B2 * ... filters)."""
+
+    @jax.custom_batching.custom_vmap
+    def update(*args):
+        return _update_batch(*args, config, impl)
+
+    @update.def_vmap
+    def rule(axis_size, in_batched, *args):
+        args = [jax.tree.map(lambda a, bt: a if bt else jnp.broadcast_to(a, (axis_size,) + jnp.shape(a)), x, bx)
+                for x, bx in zip(args, in_batched)]
+        flat = jax.tree.map(lambda a: a.reshape((-1,) + a.shape[2:]), args)
+        out = update(*flat)
+        out = jax.tree.map(lambda o: o.reshape((axis_size, -1) + o.shape[1:]), out)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return update
 
 
 def filter_step(
@@ -318,6 +481,7 @@ def filter_step(
     beam_angles: jnp.ndarray,
     params: SLAMParams,
     config: SLAMConfig,
+    active: jnp.ndarray | bool = True,
 ) -> tuple[FilterState, FilterInfo]:
     """Process one odometry increment and one scan (see the module docstring).
 
@@ -329,10 +493,12 @@ def filter_step(
       ranges: f32[n_beams] readings (m); ``>= params.max_range`` means no return.
       beam_angles: f32[n_beams] beam angles relative to the heading (rad).
       params, config: see ``types.py`` (``config`` is static under jit).
+      active: bool[]; where False the filter is held: the state comes back unchanged,
+        and its maps are neither read nor written (a trainer's finished runs).
     Returns:
       (state, info): the new filter and a :class:`~activeslam.slam.types.FilterInfo` (the
-      posterior μ and Σ after resampling, N_eff, the resampling flag, the weights, particles,
-      matcher scores and every criterion of Σ).
+      posterior μ and Σ, N_eff, whether the step updated and resampled, the weights,
+      particles, matcher scores and every criterion of Σ).
     """
     p = config.n_particles
     k_motion, k_resample, k_map = jax.random.split(key, 3)
@@ -340,62 +506,49 @@ def filter_step(
     ranges = jnp.asarray(ranges, jnp.float32)
     beam_angles = jnp.asarray(beam_angles, jnp.float32)
 
-    # 1. Motion model.
+    # 1. Motion model (every step); 2. the schedule.
     drawn = draw_from_motion(k_motion, state.particles, odom_delta, params)
+    due, travel, turn, since = update_due(state, odom_delta, params)
+    active = jnp.asarray(active, bool)
+    due = due & active
 
-    # 2. Scan matching on each particle's own map.
-    usable = scan_matcher.usable_beams(ranges, params)
-    bx, by = scan_matcher.beam_points(ranges, beam_angles, usable)
-    climb = jax.vmap(scan_matcher.hill_climb, in_axes=(0, None, 0, None, None, None, None, None))
-    matched_pose, score, evaluations = climb(state.match, state.origin, drawn, bx, by, usable, params, config)
-    matched = score > params.min_score
-    poses = jnp.where(matched[:, None], matched_pose, drawn)
-    poses = poses.at[:, 2].set(wrap_angle(poses[:, 2]))
+    # 3-6. The update, where due (a batch of one here; under vmap, the due filters of the batch).
+    impl = str(jax.random.key_impl(key))
+    keys = jax.random.key_data(jnp.stack([k_resample, k_map]))
+    params_b = jax.tree.map(lambda a: jnp.asarray(a)[None], params)
+    args = (due[None], keys[None], drawn[None], state.log_weights[None], state.counts[None], state.match[None],
+            state.origin[None], ranges[None], beam_angles[None], params_b)
+    out = _scheduled_update(config, impl)(*args)
+    (before, log_weights, weights, n_eff, resampled, src, score, loglik, matched, evaluations, poses, counts,
+     match) = (o[0] for o in out)
 
-    # 3. Weights.
-    def likelihood(match, pose):
-        d2 = scan_matcher.endpoint_sq_distance(
-            match, state.origin, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config
-        )
-        return scan_matcher.scan_likelihood(d2, usable, params)
-
-    loglik = jax.vmap(likelihood)(state.match, poses)
-    log_weights = state.log_weights + loglik
-    gain = 1.0 / (params.ogain * p)
-    weights = normalised_weights(log_weights, gain)
-    n_eff = effective_sample_size(weights)
-
-    # 4. Systematic resampling when N_eff < threshold * n.
-    resampled = n_eff < params.resample_threshold * p
-    src = slot_sources(systematic_resample(k_resample, weights))
-    src = jnp.where(resampled, src, jnp.arange(p, dtype=jnp.int32))
-    poses = poses[src]
+    # Posterior (Eq. 13-14): at an update, before resampling; otherwise after the motion step.
+    mu, sigma = pose_mean_and_covariance(before, weights)
     log_weights = jnp.where(resampled, 0.0, log_weights)
     weights = jnp.where(resampled, 1.0 / p, weights)
-    counts, match = copy_particle_maps((state.counts, state.match), src)
-
-    # 5. Posterior (Eq. 13-14).
-    mu, sigma = pose_mean_and_covariance(poses, weights)
-
-    # 6. Mapping.
-    keys = jax.random.split(k_map, p)
-    counts, match = jax.vmap(grid.register_scan, in_axes=(0, 0, 0, None, 0, None, None, None, None))(
-        keys, counts, match, state.origin, poses, ranges, beam_angles, params, config
-    )
 
     new_state = FilterState(
         particles=poses,
         log_weights=log_weights,
-        counts=counts,
+        counts=counts,  # not written where nothing is due (held filters included)
         match=match,
         origin=state.origin,
         step=state.step + 1,
         n_resamples=state.n_resamples + resampled.astype(jnp.int32),
+        n_updates=state.n_updates + due.astype(jnp.int32),
+        travel=jnp.where(due, 0.0, travel),
+        turn=jnp.where(due, 0.0, turn),
+        since=jnp.where(due, 0, since),
     )
+    small = lambda new, old: jnp.where(active, new, old)  # noqa: E731
+    new_state = new_state.replace(**{f: small(getattr(new_state, f), getattr(state, f)) for f in
+                                     ("particles", "log_weights", "step", "n_resamples", "n_updates", "travel", "turn",
+                                      "since")})
     info = FilterInfo(
         mu=mu,
         sigma=sigma,
         n_eff=n_eff,
+        updated=due,
         resampled=resampled,
         weights=weights,
         particles=poses,

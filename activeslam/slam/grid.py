@@ -78,6 +78,54 @@ def _flat_cell(u: jnp.ndarray, v: jnp.ndarray, shape: tuple[int, int], margin: i
     return i, j, jnp.where(inside, i * w + j, h * w), inside
 
 
+def scan_cells(
+    key: jax.Array,
+    origin: jnp.ndarray,
+    pose: jnp.ndarray,
+    ranges: jnp.ndarray,
+    beam_angles: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+) -> tuple[jnp.ndarray, ...]:
+    """The cells one scan updates in one particle's grid (no grid read: index math only).
+
+    Args: as :func:`register_scan`'s.
+    Returns:
+      (free_index i32[n_beams * n_free_samples], hit_index i32[n_beams], hit_update
+      f32[n_beams, 4], hit_rows i32[n_beams], hit_cols i32[n_beams], hit bool[n_beams]):
+      flat cell indices ``i * W + j`` (``H * W`` where nothing is written) of the free-space
+      visits and of the hits, each hit's (1, 1, offset u, offset v), and the hit cells.
+    """
+    h, w = config.map_shape
+    res = config.resolution
+    inv_res = 1.0 / res
+    hit, free_length = beam_classes(ranges, params)
+    angle = pose[2] + beam_angles
+    dx, dy = jnp.cos(angle), jnp.sin(angle)
+    # Grid coordinates (cells) of the sensor and the endpoints.
+    su = (pose[0] - origin[0]) * inv_res
+    sv = (pose[1] - origin[1]) * inv_res
+    eu = su + ranges * inv_res * dx
+    ev = sv + ranges * inv_res * dy
+    hi, hj, hit_index, inside = _flat_cell(eu, ev, (h, w), 2)
+    hit = hit & inside
+    hit_index = jnp.where(hit, hit_index, h * w)
+    # Free space: stratified samples over [0, L - res], one visit each.
+    k = config.n_free_samples
+    if k:
+        jitter = jax.random.uniform(key, (ranges.shape[0], k), jnp.float32)
+        span = jnp.maximum(free_length * inv_res - 1.0, 0.0)  # cells
+        t = (jnp.arange(k, dtype=jnp.float32) + jitter) / k * span[:, None]
+        _, _, free_index, _ = _flat_cell(su + t * dx[:, None], sv + t * dy[:, None], (h, w), 0)
+        skip = (free_index == hit_index[:, None]) | (span[:, None] <= 0.0)
+        free_index = jnp.where(skip, h * w, free_index).reshape(-1)
+    else:
+        free_index = jnp.zeros((0,), jnp.int32)
+    # Hits: (1, 1, offset u, offset v) with the offsets from the cell centre in cells.
+    update = jnp.stack([jnp.ones_like(eu), jnp.ones_like(eu), eu - hj - 0.5, ev - hi - 0.5], -1)
+    return free_index, hit_index, update, hi, hj, hit
+
+
 def register_scan(
     key: jax.Array,
     counts: jnp.ndarray,
@@ -104,36 +152,64 @@ def register_scan(
       (counts, match) updated.
     """
     h, w = config.map_shape
-    res = config.resolution
-    inv_res = 1.0 / res
-    hit, free_length = beam_classes(ranges, params)
-    angle = pose[2] + beam_angles
-    dx, dy = jnp.cos(angle), jnp.sin(angle)
-    # Grid coordinates (cells) of the sensor and the endpoints.
-    su = (pose[0] - origin[0]) * inv_res
-    sv = (pose[1] - origin[1]) * inv_res
-    eu = su + ranges * inv_res * dx
-    ev = sv + ranges * inv_res * dy
-    hi, hj, hit_index, inside = _flat_cell(eu, ev, (h, w), 2)
-    hit = hit & inside
-    hit_index = jnp.where(hit, hit_index, h * w)
-
+    free_index, hit_index, update, hi, hj, hit = scan_cells(key, origin, pose, ranges, beam_angles, params, config)
     flat = counts.reshape(h * w * 4)
-    # Free space: stratified samples over [0, L - res], one visit each.
-    k = config.n_free_samples
-    if k:
-        jitter = jax.random.uniform(key, (ranges.shape[0], k), jnp.float32)
-        span = jnp.maximum(free_length * inv_res - 1.0, 0.0)  # cells
-        t = (jnp.arange(k, dtype=jnp.float32) + jitter) / k * span[:, None]
-        _, _, free_index, _ = _flat_cell(su + t * dx[:, None], sv + t * dy[:, None], (h, w), 0)
-        skip = (free_index == hit_index[:, None]) | (span[:, None] <= 0.0)
-        free_index = jnp.where(skip, h * w, free_index)
-        flat = flat.at[free_index.reshape(-1) * 4 + 1].add(1.0, mode="drop")
-    # Hits: (1, 1, offset u, offset v) with the offsets from the cell centre in cells.
-    update = jnp.stack([jnp.ones_like(eu), jnp.ones_like(eu), eu - hj - 0.5, ev - hi - 0.5], -1)
+    if config.n_free_samples:
+        flat = flat.at[free_index * 4 + 1].add(1.0, mode="drop")
     counts = flat.reshape(h * w, 4).at[hit_index].add(update, mode="drop").reshape(h, w, 4)
     match = refresh_match(counts, match, origin, hi, hj, hit, params, config)
     return counts, match
+
+
+def match_offers(
+    counts: jnp.ndarray,
+    match: jnp.ndarray,
+    origin: jnp.ndarray,
+    rows: jnp.ndarray,
+    cols: jnp.ndarray,
+    valid: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+    slot: jnp.ndarray | int = 0,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """The match-table entries that :func:`refresh_match` writes, without writing them.
+
+    ``counts`` and ``match`` are one particle's grids, or stacks ``[S, H, W, ...]`` of which
+    grid ``slot`` is read (no copy).
+
+    Returns:
+      (index i32[n * 9] flat cells ``i * W + j`` of grid ``slot``, ``H * W`` where nothing is
+      written; values f32[n * 9, 2]).
+    """
+    h, w = config.map_shape
+    res = config.resolution
+    base = slot * (h * w)
+    cell = rows * w + cols
+    c = counts.reshape(-1, 4)[base + jnp.where(valid, cell, 0)]  # [n, 4]
+    occupied = (c[:, 0] > 0) & (c[:, 0] > params.occ_threshold * c[:, 1])
+    inv_hits = 1.0 / jnp.maximum(c[:, 0], 1.0)
+    # c's mean hit point and c's lower-left corner, world metres.
+    x0 = origin[0] + cols * res
+    y0 = origin[1] + rows * res
+    mx = x0 + (c[:, 2] * inv_hits + 0.5) * res
+    my = y0 + (c[:, 3] * inv_hits + 0.5) * res
+    di = jnp.asarray([-1, -1, -1, 0, 0, 0, 1, 1, 1], jnp.int32)
+    dj = jnp.asarray([-1, 0, 1, -1, 0, 1, -1, 0, 1], jnp.int32)
+    q = cell[:, None] + di * w + dj  # [n, 9]
+    entry = match.reshape(-1, 2)[base + jnp.where(valid[:, None], q, 0)]  # [n, 9, 2]
+    ex, ey = entry[..., 0], entry[..., 1]
+    qx = (x0 + 0.5 * res)[:, None] + dj * res  # q's centre
+    qy = (y0 + 0.5 * res)[:, None] + di * res
+    from_c = (ex >= x0[:, None]) & (ex < (x0 + res)[:, None]) & (ey >= y0[:, None]) & (ey < (y0 + res)[:, None])
+    nearer = (mx[:, None] - qx) ** 2 + (my[:, None] - qy) ** 2 <= (ex - qx) ** 2 + (ey - qy) ** 2
+    take = occupied[:, None] & (from_c | nearer)
+    clear = ~occupied[:, None] & from_c
+    nx = jnp.where(take, mx[:, None], NO_MATCH)
+    ny = jnp.where(take, my[:, None], NO_MATCH)
+    # Only changed entries are written: an offer that leaves q alone must not race a
+    # concurrent offer that changes it.
+    index = jnp.where(valid[:, None] & (take | clear), q, h * w).reshape(-1)
+    return index, jnp.stack([nx, ny], -1).reshape(-1, 2)
 
 
 def refresh_match(
@@ -168,33 +244,8 @@ def refresh_match(
       f32[H, W, 2] the updated match table.
     """
     h, w = config.map_shape
-    res = config.resolution
-    cell = rows * w + cols
-    c = counts.reshape(h * w, 4)[jnp.where(valid, cell, 0)]  # [n, 4]
-    occupied = (c[:, 0] > 0) & (c[:, 0] > params.occ_threshold * c[:, 1])
-    inv_hits = 1.0 / jnp.maximum(c[:, 0], 1.0)
-    # c's mean hit point and c's lower-left corner, world metres.
-    x0 = origin[0] + cols * res
-    y0 = origin[1] + rows * res
-    mx = x0 + (c[:, 2] * inv_hits + 0.5) * res
-    my = y0 + (c[:, 3] * inv_hits + 0.5) * res
-    di = jnp.asarray([-1, -1, -1, 0, 0, 0, 1, 1, 1], jnp.int32)
-    dj = jnp.asarray([-1, 0, 1, -1, 0, 1, -1, 0, 1], jnp.int32)
-    q = cell[:, None] + di * w + dj  # [n, 9]
-    entry = match.reshape(h * w, 2)[jnp.where(valid[:, None], q, 0)]  # [n, 9, 2]
-    ex, ey = entry[..., 0], entry[..., 1]
-    qx = (x0 + 0.5 * res)[:, None] + dj * res  # q's centre
-    qy = (y0 + 0.5 * res)[:, None] + di * res
-    from_c = (ex >= x0[:, None]) & (ex < (x0 + res)[:, None]) & (ey >= y0[:, None]) & (ey < (y0 + res)[:, None])
-    nearer = (mx[:, None] - qx) ** 2 + (my[:, None] - qy) ** 2 <= (ex - qx) ** 2 + (ey - qy) ** 2
-    take = occupied[:, None] & (from_c | nearer)
-    clear = ~occupied[:, None] & from_c
-    nx = jnp.where(take, mx[:, None], NO_MATCH)
-    ny = jnp.where(take, my[:, None], NO_MATCH)
-    # Only changed entries are written: an offer that leaves q alone must not race a
-    # concurrent offer that changes it.
-    index = jnp.where(valid[:, None] & (take | clear), q, h * w).reshape(-1)
-    return match.reshape(h * w, 2).at[index].set(jnp.stack([nx, ny], -1).reshape(-1, 2), mode="drop").reshape(h, w, 2)
+    index, values = match_offers(counts, match, origin, rows, cols, valid, params, config)
+    return match.reshape(h * w, 2).at[index].set(values, mode="drop").reshape(h, w, 2)
 
 
 def rebuild_match(counts: jnp.ndarray, origin: jnp.ndarray, params: SLAMParams, config: SLAMConfig) -> jnp.ndarray:

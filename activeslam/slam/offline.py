@@ -75,6 +75,7 @@ class LogResult:
       mu: f64[T, 3] posterior mean pose at every scan (the first: the start pose).
       sigma: f64[T, 3, 3] posterior covariances.
       n_eff: f64[T]; resampled: bool[T]; d_opt: f64[T].
+      updated: bool[T] whether the filter updated at each scan (the first: registered).
       dead_reckoning: f64[T, 3] the composed odometry increments.
       state: the final FilterState (device arrays: maps and particles).
       seconds: wall time of the run (compilation excluded).
@@ -86,6 +87,7 @@ class LogResult:
     n_eff: np.ndarray
     resampled: np.ndarray
     d_opt: np.ndarray
+    updated: np.ndarray
     dead_reckoning: np.ndarray
     state: FilterState
     seconds: float
@@ -108,8 +110,9 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
       increments: f32[T, 3] odometry increments; ranges: f32[T + 1, n_beams] scans (the
         first registered at the start pose); beam_angles: f32[n_beams].
     Returns:
-      (final FilterState, (mu f32[T, 3], sigma f32[T, 3, 3], n_eff f32[T],
-      resampled bool[T], d_opt f32[T])).
+      (final FilterState, trace): ``trace`` a dict of per-scan arrays: ``mu`` f32[T, 3],
+      ``sigma`` f32[T, 3, 3], ``n_eff`` f32[T], ``updated`` bool[T], ``resampled`` bool[T],
+      ``d_opt`` f32[T], ``weights`` f32[T, P], ``particles`` f32[T, P, 3] (after the step).
     """
     k0, k_steps = jax.random.split(key)
     state = reset_filter(k0, config, params, start, origin, ranges[0], beam_angles)
@@ -117,7 +120,9 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
     def body(state, x):
         k, u, r = x
         state, info = filter_step(k, state, u, r, beam_angles, params, config)
-        return state, (info.mu, info.sigma, info.n_eff, info.resampled, info.criteria["d_opt"])
+        return state, dict(mu=info.mu, sigma=info.sigma, n_eff=info.n_eff, updated=info.updated,
+                           resampled=info.resampled, d_opt=info.criteria["d_opt"], weights=info.weights,
+                           particles=info.particles)
 
     keys = jax.random.split(k_steps, increments.shape[0])
     return jax.lax.scan(body, state, (keys, increments, ranges[1:]))
@@ -165,7 +170,8 @@ def run_filter_on_log(
     t0 = time.perf_counter()
     compiled = run_filter_scan.lower(*args, config=config).compile()
     t1 = time.perf_counter()
-    state, (mu, sigma, n_eff, resampled, d_opt) = jax.block_until_ready(compiled(*args))
+    state, trace = jax.block_until_ready(compiled(*args))
+    mu, sigma, n_eff, resampled, d_opt = (trace[k] for k in ("mu", "sigma", "n_eff", "resampled", "d_opt"))
     t2 = time.perf_counter()
     start_row = np.asarray(start, np.float64)[None]
     return LogResult(
@@ -173,6 +179,7 @@ def run_filter_on_log(
         sigma=np.concatenate([np.zeros((1, 3, 3)), np.asarray(sigma, np.float64)]),
         n_eff=np.concatenate([[config.n_particles], np.asarray(n_eff, np.float64)]),
         resampled=np.concatenate([[False], np.asarray(resampled)]),
+        updated=np.concatenate([[True], np.asarray(trace["updated"])]),
         d_opt=np.concatenate([[0.0], np.asarray(d_opt, np.float64)]),
         dead_reckoning=dr,
         state=state,

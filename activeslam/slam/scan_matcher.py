@@ -17,7 +17,10 @@ the current score, otherwise halve both steps; stop after ``max_halvings`` halvi
 once no move helps. The number of iterations is fixed (``SLAMConfig.matcher_iters``,
 6 poses each) so that shapes stay static: a particle that converged early stops moving.
 
-Shapes: one particle (``match: f32[H, W, 2]``); vmap over particles and environments.
+Shapes: one particle's table, ``match: f32[H, W, 2]``; vmap over particles and environments.
+Every lookup also takes ``slot``: the table may be a stack ``f32[S, H, W, 2]`` of many
+particles' tables (of a whole batch of filters), of which the lookups read table ``slot``
+without copying it (the filter's scheduled update matches a subset of a batch this way).
 """
 
 from __future__ import annotations
@@ -60,14 +63,16 @@ def endpoint_sq_distance(
     bx: jnp.ndarray,
     by: jnp.ndarray,
     config: SLAMConfig,
+    slot: jnp.ndarray | int = 0,
 ) -> jnp.ndarray:
     """Squared distance (m²) from each endpoint to its matched mean hit point.
 
     Args:
-      match: f32[H, W, 2] match table of one particle.
+      match: f32[H, W, 2] match table of one particle, or f32[S, H, W, 2] a stack of them.
       origin: f32[2].
       x, y, cos_t, sin_t: f32[] the pose.
       bx, by: f32[n_beams] endpoints in the sensor frame.
+      slot: i32[] which table of the stack (0 for a single table).
     Returns:
       f32[n_beams]; about NO_MATCH² (1e8) where no occupied cell is in the kernel.
     """
@@ -77,7 +82,7 @@ def endpoint_sq_distance(
     ey = y + sin_t * bx + cos_t * by
     j = jnp.clip(jnp.floor((ex - origin[0]) * inv_res), 0, w - 1).astype(jnp.int32)
     i = jnp.clip(jnp.floor((ey - origin[1]) * inv_res), 0, h - 1).astype(jnp.int32)
-    m = match.reshape(h * w, 2)[i * w + j]
+    m = match.reshape(-1, 2)[slot * (h * w) + i * w + j]
     return (ex - m[:, 0]) ** 2 + (ey - m[:, 1]) ** 2
 
 
@@ -93,9 +98,9 @@ def scan_likelihood(d2: jnp.ndarray, usable: jnp.ndarray, params: SLAMParams) ->
     return jnp.sum(jnp.where(usable, per_beam, 0.0))
 
 
-def pose_score(match, origin, pose, bx, by, usable, params: SLAMParams, config: SLAMConfig) -> jnp.ndarray:
+def pose_score(match, origin, pose, bx, by, usable, params: SLAMParams, config: SLAMConfig, slot=0) -> jnp.ndarray:
     """Score of one pose f32[3] (see ``scan_score``)."""
-    d2 = endpoint_sq_distance(match, origin, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config)
+    d2 = endpoint_sq_distance(match, origin, pose[0], pose[1], jnp.cos(pose[2]), jnp.sin(pose[2]), bx, by, config, slot)
     return scan_score(d2, usable, params)
 
 
@@ -108,11 +113,13 @@ def hill_climb(
     usable: jnp.ndarray,
     params: SLAMParams,
     config: SLAMConfig,
+    slot: jnp.ndarray | int = 0,
 ) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """gmapping's greedy optimisation of one particle's pose against its own map.
 
     Args:
-      match: f32[H, W, 2] the particle's match table; origin: f32[2].
+      match: f32[H, W, 2] the particle's match table (or a stack, of which table ``slot``);
+        origin: f32[2].
       pose: f32[3] initial pose (the motion model's sample).
       bx, by: f32[n_beams] endpoints in the sensor frame; usable: bool[n_beams].
     Returns:
@@ -124,7 +131,7 @@ def hill_climb(
     dts = jnp.asarray(_MOVES_T, pose.dtype)
     score_many = jax.vmap(
         lambda x, y, t: scan_score(
-            endpoint_sq_distance(match, origin, x, y, jnp.cos(t), jnp.sin(t), bx, by, config), usable, params
+            endpoint_sq_distance(match, origin, x, y, jnp.cos(t), jnp.sin(t), bx, by, config, slot), usable, params
         )
     )
 
@@ -147,7 +154,7 @@ def hill_climb(
         done = done | ~((current > best) | (refinements < params.max_halvings))
         return x, y, t, current, best, ldelta, adelta, refinements, done, evaluations
 
-    start = pose_score(match, origin, pose, bx, by, usable, params, config)
+    start = pose_score(match, origin, pose, bx, by, usable, params, config, slot)
     init = (
         pose[0],
         pose[1],

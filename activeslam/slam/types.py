@@ -6,12 +6,13 @@ constant as a pytree leaf, so that a sweep can vmap over it; ``FilterState`` is 
 filter (one environment): vmap over a leading axis of all three leaves for a batch.
 
 Defaults are gmapping's ROS defaults (openslam_gmapping, ``slam_gmapping``) except where
-the paper says otherwise (5 particles, resampling at N_eff < n/4, one scan per decision).
+the paper says otherwise (5 particles, resampling at N_eff < n/4).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax.numpy as jnp
 from flax import struct
@@ -36,6 +37,10 @@ class SLAMConfig:
         scan on Intel, i.e. 18 iterations).
       n_free_samples: free-space samples traced per beam (stratified along the beam,
         re-jittered every scan), bounding the cost of the map update.
+      update_capacity: under ``vmap``, the filters of a batch that are due an update
+        (``SLAMParams.linear_update``, ...) are matched and mapped in passes of
+        ``ceil(update_capacity * batch)`` filters, as many passes as needed: all due
+        updates run, and the cost follows the number due, not the batch (``filter.py``).
     """
 
     n_particles: int = 5
@@ -44,6 +49,7 @@ class SLAMConfig:
     resolution: float = 0.05
     matcher_iters: int = 18
     n_free_samples: int = 16
+    update_capacity: float = 0.25
 
     def __post_init__(self):
         h, w = self.map_shape
@@ -58,6 +64,12 @@ class SLAMConfig:
             raise ValueError(f"resolution must be positive (m), got {self.resolution}")
         if self.matcher_iters < 0 or self.n_free_samples < 0:
             raise ValueError("matcher_iters and n_free_samples must be >= 0")
+        if not 0 < self.update_capacity <= 1:
+            raise ValueError(f"update_capacity must be in (0, 1], got {self.update_capacity}")
+
+    def update_lanes(self, batch: int) -> int:
+        """Filters matched together in one pass of a batch of ``batch`` (``update_capacity``)."""
+        return max(1, min(batch, math.ceil(self.update_capacity * batch)))
 
     @property
     def extent(self) -> tuple[float, float]:
@@ -82,6 +94,12 @@ class SLAMParams:
     ``hits > occ_threshold * visits`` (gmapping's fullness threshold).
     Sensor: readings ``>= max_range`` are no-returns (no hit; free space traced up to
     ``free_range``), readings ``> usable_range`` are not matched nor marked as hits.
+    Update schedule (gmapping's ``linearUpdate``, ``angularUpdate``, ``temporalUpdate``): the
+    motion model moves the particles at every step; scan matching, weights, resampling and
+    the map update run only at the steps where the odometry has travelled ``linear_update``
+    metres or turned ``angular_update`` radians (sum of the increments' norms and |dθ|) since
+    the last update, or ``temporal_update`` steps have passed (``<= 0``: off). With
+    ``linear_update = angular_update = 0`` every step is an update.
     """
 
     srr: float = 0.1
@@ -101,6 +119,9 @@ class SLAMParams:
     max_range: float = 10.0
     usable_range: float = 10.0
     free_range: float = 10.0
+    linear_update: float = 1.0
+    angular_update: float = 0.5
+    temporal_update: float = 0.0
 
 
 @struct.dataclass
@@ -120,6 +141,10 @@ class FilterState:
       origin: f32[2] world (x, y) of the lower-left corner of cell [0, 0] (m).
       step: i32[] scans processed since the reset.
       n_resamples: i32[] resamplings since the reset.
+      n_updates: i32[] updates (matching, weights, map) since the reset.
+      travel: f32[] odometry distance (m) since the last update (or the reset).
+      turn: f32[] odometry rotation |dθ| (rad) since the last update.
+      since: i32[] steps since the last update.
     """
 
     particles: jnp.ndarray
@@ -129,6 +154,10 @@ class FilterState:
     origin: jnp.ndarray
     step: jnp.ndarray
     n_resamples: jnp.ndarray
+    n_updates: jnp.ndarray
+    travel: jnp.ndarray
+    turn: jnp.ndarray
+    since: jnp.ndarray
 
 
 @struct.dataclass
@@ -136,12 +165,17 @@ class FilterInfo:
     """What one filter step reports (one filter; vmap adds leading axes).
 
     Fields:
-      mu: f32[3], sigma: f32[3, 3] posterior mean and covariance (Eq. 13-14).
-      n_eff: f32[] N_eff of the weights before resampling.
+      mu: f32[3], sigma: f32[3, 3] posterior mean and covariance (Eq. 13-14) of the
+        particles with their normalised weights: at an update, of the matched particles
+        before resampling; otherwise after the motion step.
+      n_eff: f32[] N_eff of the weights (at an update: before resampling).
+      updated: bool[] whether this step was an update (ran the matcher, the weights and
+        the map update; ``SLAMParams.linear_update``).
       resampled: bool[] whether this step resampled (a loop closure of the paper's Fig. 7).
       weights: f32[P] normalised weights after this step (uniform after resampling).
-      particles: f32[P, 3] the particle poses after resampling.
-      score: f32[P], likelihood: f32[P] each particle's matcher score and log-likelihood.
+      particles: f32[P, 3] the particle poses after this step (after resampling).
+      score: f32[P], likelihood: f32[P] each particle's matcher score and log-likelihood
+        (0 at a step without update).
       matched: bool[P] whether the matched pose was kept (score > min_score).
       evaluations: i32[P] poses scored by the matcher.
       criteria: every criterion of ``sigma`` by its record key (``d_opt``, ``entropy``, ...:
@@ -151,6 +185,7 @@ class FilterInfo:
     mu: jnp.ndarray
     sigma: jnp.ndarray
     n_eff: jnp.ndarray
+    updated: jnp.ndarray
     resampled: jnp.ndarray
     weights: jnp.ndarray
     particles: jnp.ndarray

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from activeslam.autoreset import AutoResetWrapper
+from activeslam.autoreset import AutoResetInfo, AutoResetWrapper
 from activeslam.slam import host
 from activeslam.slam.filter import filter_step, reset_filter, reset_where
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
@@ -107,6 +107,8 @@ class StepInfo(WorldInfo):
       sigma: f32[3, 3] the filter's pose covariance (Eq. 14), or None without the filter.
       slam_pose: f32[3] the filter's mean pose (Eq. 13), or None.
       n_eff: f32[] effective sample size of the weights, or None.
+      updated: bool[] whether the filter updated at this decision (matching, weights, map;
+        gmapping's schedule), or None.
       resampled: bool[] whether the filter resampled at this decision, or None.
       criteria: {record key: f32[]} every criterion of ``sigma`` (``d_opt``, ``entropy``,
         ...: :data:`activeslam.uncertainty.CRITERION_KEYS`), or None.
@@ -116,6 +118,7 @@ class StepInfo(WorldInfo):
     sigma: jnp.ndarray | None = None
     slam_pose: jnp.ndarray | None = None
     n_eff: jnp.ndarray | None = None
+    updated: jnp.ndarray | None = None
     resampled: jnp.ndarray | None = None
     criteria: dict | None = None
 
@@ -247,15 +250,19 @@ class ActiveSLAMEnv:
         return obs, TaskState(**_fields(EnvState, world), slam=filt)
 
     def step(
-        self, key: jax.Array, state: TaskState, action: int | jnp.ndarray, params: TaskParams
+        self, key: jax.Array, state: TaskState, action: int | jnp.ndarray, params: TaskParams, active=True
     ) -> tuple[jnp.ndarray, TaskState, jnp.ndarray, jnp.ndarray, jnp.ndarray, StepInfo]:
+        """One decision. ``active=False`` holds the filter (no map read or written, its state
+        unchanged); the auto-reset's ``step_held`` uses it for a trainer's finished runs."""
         obs, world, w = self.world.step(key, state, action, params)
         filt, slam_info, criteria = None, {}, None
         if self.config.slam:
             config, _ = self._slam_setup(params)
-            filt, full = filter_step(spare_key(key), state.slam, w.odom_delta, obs, self.beam_angles, params.filter, config)
+            filt, full = filter_step(spare_key(key), state.slam, w.odom_delta, obs, self.beam_angles, params.filter, config,
+                                     active)
             criteria = full.criteria
-            slam_info = dict(sigma=full.sigma, slam_pose=full.mu, n_eff=full.n_eff, resampled=full.resampled)
+            slam_info = dict(sigma=full.sigma, slam_pose=full.mu, n_eff=full.n_eff, updated=full.updated,
+                             resampled=full.resampled)
         reward = self.reward(w, criteria, params.reward)
         info = StepInfo(**_fields(WorldInfo, w), extrinsic_reward=extrinsic_reward(w, params.reward),
                         criteria=criteria, **slam_info)
@@ -274,6 +281,19 @@ class TaskAutoReset(AutoResetWrapper):
     itself; the world resets by ``where``, the filter by
     :func:`~activeslam.slam.filter.reset_where`.
     """
+
+    def step_held(self, key, state, action, params, hold):
+        """``step`` with the state unchanged where ``hold``, without copying particle maps:
+        the filter is held inside the step and no held episode is reset."""
+        k_step, k_reset, k_spare = jax.random.split(key, 3)
+        obs, next_state, reward, terminated, truncated, info = self.env.step(k_step, state, action, params, ~hold)
+        done = terminated | truncated
+        reset_obs, new_state = self.reset_done(k_reset, k_spare, done & ~hold, next_state, params)
+        small = lambda n, o: jnp.where(hold, o, n)  # noqa: E731
+        world = jax.tree.map(small, EnvState(**_fields(EnvState, new_state)), EnvState(**_fields(EnvState, state)))
+        held = TaskState(**_fields(EnvState, world), slam=new_state.slam)  # the filter held itself
+        return (jnp.where(done, reset_obs, obs), held, reward, terminated, truncated,
+                AutoResetInfo(final_obs=obs, step=info))
 
     def reset_done(self, key, spare_key, done, state, params):
         env = self.env

@@ -1,4 +1,4 @@
-"""D-optimality along a featureless corridor: it grows (no fix along the corridor)."""
+"""The pose variance along a featureless corridor grows (no scan fixes it)."""
 
 import jax
 import jax.numpy as jnp
@@ -39,18 +39,14 @@ def corridor_runs():
     run = jax.jit(
         jax.vmap(lambda k, u, r: run_filter_scan(k, params.map.start_pose, origin, u, r, env.beam_angles, SLAMParams(), config=config))
     )
-    _, (mu, sigma, n_eff, resampled, d_opt) = run(jax.random.split(jax.random.key(5), N_SEEDS), deltas, ranges)
+    _, trace = run(jax.random.split(jax.random.key(5), N_SEEDS), deltas, ranges)
+    mu, sigma, n_eff, resampled, d_opt = (trace[k] for k in ("mu", "sigma", "n_eff", "resampled", "d_opt"))
     return np.asarray(sigma), np.asarray(d_opt), np.asarray(resampled)
 
 
-def test_d_opt_and_the_along_corridor_variance_grow(corridor_runs):
+def test_the_along_corridor_variance_grows(corridor_runs):
     sigma, d_opt, resampled = corridor_runs
-    log_d = np.log(d_opt)
     early, late = slice(0, 5), slice(10, 15)
     # The variance along the corridor (x) builds up: nothing in the scans fixes it.
     assert np.mean(sigma[:, late, 0, 0]) > 2.0 * np.mean(sigma[:, early, 0, 0])
-    # And so does D-opt, on average over seeds and on most seeds; a seed that
-    # resampled in between may have dropped instead (test_drive checks the drops).
-    growth = log_d[:, late].mean(1) - log_d[:, early].mean(1)
-    assert growth.mean() > 0.3
-    assert np.mean(growth > 0) >= 0.6
+    # D-opt's growth between updates and its drop at them: test_schedule.py (64 seeds).

@@ -30,7 +30,8 @@ def env1_runs():
             lambda k, u, r: run_filter_scan(k, params.map.start_pose, origin, u, r, env.beam_angles, SLAMParams(), config=config)
         )
     )
-    _, (mu, sigma, n_eff, resampled, d_opt) = run(jax.random.split(jax.random.key(100), N_SEEDS), increments, ranges)
+    _, trace = run(jax.random.split(jax.random.key(100), N_SEEDS), increments, ranges)
+    mu, sigma, n_eff, resampled, d_opt = (trace[k] for k in ("mu", "sigma", "n_eff", "resampled", "d_opt"))
     return drives, np.asarray(mu), np.asarray(resampled), np.asarray(d_opt), np.asarray(n_eff)
 
 
