@@ -111,9 +111,10 @@ def step_record(action, reward, terminated, truncated, info) -> dict:
     """What one decision of one greedy episode records (``info``: the task's StepInfo with the
     filter on): ``action`` i32[], true ``pose`` and the filter's ``slam_pose`` f32[3], its
     ``sigma`` f32[3, 3] (Eq. 13-14), every criterion of it (``d_opt``, ...: Eq. 1-5), ``n_eff``,
-    ``resampled``, ground-truth ``coverage``, ``collision`` and ``extrinsic_reward`` (R_F)."""
+    ``updated`` (the filter's update schedule), ``resampled``, ground-truth ``coverage``,
+    ``collision`` and ``extrinsic_reward`` (R_F)."""
     return dict(action=action, pose=info.pose, slam_pose=info.slam_pose, sigma=info.sigma, **info.criteria,
-                n_eff=info.n_eff, resampled=info.resampled, coverage=info.coverage, collision=info.collision,
+                n_eff=info.n_eff, updated=info.updated, resampled=info.resampled, coverage=info.coverage, collision=info.collision,
                 extrinsic_reward=info.extrinsic_reward)
 
 

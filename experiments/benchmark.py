@@ -81,7 +81,8 @@ def raycast_section(rows: list[dict], machine: str, command: str) -> str:
     )
 
 
-def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, command: str) -> str:
+def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, command: str,
+                 training: dict | None = None) -> str:
     lines = [
         "| N envs | particles | beams | cells | matcher iters | SLAM grid | compile (s) | SLAM env-steps/s |",
         "|---|---|---|---|---|---|---|---|",
@@ -100,11 +101,14 @@ def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, 
         f"Machine: {machine}  ",
         f"Date: {datetime.date.today().isoformat()}",
         "",
-        "One SLAM env-step = one world step (the reactive heuristic's action) plus one full filter",
-        "step for that environment: gmapping's motion model on every particle, the hill-climbing",
-        "scan matcher with its whole iteration budget, weights, resampling when due, Σ and the",
-        "criteria, and the map update. gmapping (C++, 5 particles) processes about 130 scans/s",
-        "on one core.",
+        "One SLAM env-step = one world step (the reactive heuristic's action) plus one filter step",
+        "for that environment, every decision counted: gmapping's motion model on every particle, Σ",
+        "and the criteria at every decision; at the updates of gmapping's schedule (1 m or 0.5 rad",
+        "of odometry since the last: about 28 % of the heuristic's decisions) the hill-climbing scan",
+        "matcher with its whole iteration budget, weights, resampling when due and the map update.",
+        "Under vmap only the filters due an update are matched and mapped (in passes). Each timed",
+        "call is 40 decisions (about ten updates per filter). gmapping (C++, 5 particles)",
+        "processes about 130 scans/s on one core.",
         "",
         *lines,
         "",
@@ -113,6 +117,10 @@ def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, 
     if world_rows:
         world = max(r["steps_per_s"] for r in world_rows if r["impl"] == "jax" and not r["coverage"])
         out.append(f"Beside it, the world alone (same run, coverage off): {world:,.0f} env-steps/s.")
+    if training:
+        out += ["", f"Training with the filter (D3QN on R_aug, {training['map']}, {training['seeds']} seeds vmapped, "
+                f"one env each, {training['steps']}-step chunks after the first): "
+                f"{training['env_steps_per_s']:,.0f} env-steps/s (first chunk, compiling: {training['compile_s']:.1f} s)."]
     return "\n".join(out)
 
 
@@ -332,14 +340,17 @@ def main(argv: list[str] | None = None) -> int:
             rows = benchmark_env(args.map)
         text = env_section(rows, machine_info(), command)
     elif args.what == "slam":
-        from activeslam.bench.slam import benchmark_slam
+        from activeslam.bench.slam import benchmark_slam, benchmark_slam_training
 
+        machine = machine_info()
         if args.quick:
-            rows, world = benchmark_slam((1,), args.map, steps=2, repeats=1), None
+            rows, world = benchmark_slam((1,), args.map, steps=4, repeats=1), None
+            training = benchmark_slam_training(seeds=2, map_name=args.map, steps=8, repeats=1)
         else:
-            rows = benchmark_slam((1, 16, 256), args.map, steps=10)
+            rows = benchmark_slam((1, 16, 64, 256), args.map, steps=40)
             world = benchmark_env(args.map, sizes=(4096,), coverage_sizes=(), numpy_steps=50)
-        text = slam_section(rows, world, machine_info(), command)
+            training = benchmark_slam_training(seeds=5, map_name="env2", steps=200)
+        text = slam_section(rows, world, machine, command, training)
     elif args.what == "learner":
         from activeslam.bench.learner import benchmark_learner
         from activeslam.bench.sb3_reference import benchmark_sb3_dqn, sb3_missing

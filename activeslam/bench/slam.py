@@ -2,9 +2,11 @@
 
 ``benchmark_slam`` is what ``python -m experiments.benchmark slam`` prints: one env-step
 is one decision of one environment (the world's step with its 100-beam scan and noisy
-odometry, the reactive heuristic's action) plus one full filter step (motion model,
-hill-climbing scan matcher with its whole iteration budget on every particle, weights,
-resampling when due, posterior Σ and criteria, map update).
+odometry, the reactive heuristic's action) plus one filter step: the motion model, Σ and
+the criteria at every decision, and, at the decisions the update schedule makes updates
+(every 1 m or 0.5 rad of odometry), the hill-climbing scan matcher with its whole
+iteration budget on every particle, weights, resampling when due and the map update.
+``benchmark_slam_training`` times the D3QN trainer on R_aug (the filter in every env).
 """
 
 from __future__ import annotations
@@ -14,11 +16,14 @@ import time
 import jax
 import jax.numpy as jnp
 
+from activeslam.agents.dqn import DQN, dqn_config
+from activeslam.agents.trainer import TrainConfig, Trainer
 from activeslam.bench.world import best_time
 from activeslam.policies.heuristic import reactive_action
 from activeslam.slam.filter import filter_step, reset_filter
 from activeslam.slam.host import grid_for_map, params_for_lidar
 from activeslam.slam.types import SLAMConfig, SLAMParams
+from activeslam.task import ActiveSLAMEnv
 from activeslam.world.env import WorldEnv
 
 
@@ -108,4 +113,35 @@ def benchmark_slam(
     return rows
 
 
-__all__ = ["benchmark_slam"]
+def benchmark_slam_training(seeds: int = 5, map_name: str = "env2", steps: int = 200, repeats: int = 2,
+                            agent: str = "d3qn", **filter_overrides) -> dict:
+    """Training env-steps/s of ``seeds`` D3QN runs vmapped in one program, one env each, on
+    R_aug (Eq. 12: the filter in every env), after a first chunk that compiles and fills
+    the replay: the paper's D3QN‡ setting (random init: the throughput does not depend on it).
+
+    Returns:
+      ``{"seeds", "map", "steps", "compile_s", "env_steps_per_s"}``.
+    """
+    env = ActiveSLAMEnv(slam=True, reward="aug", coverage=False)
+    params = env.make_params(map_name, **filter_overrides)
+    cfg = dqn_config(agent, init="random")
+    cfg = dqn_config(agent, init="random", learning_starts=cfg.batch_size)
+    learner = DQN(cfg, env.num_actions, input_scale=1.0 / float(params.lidar_max_range))
+    trainer = Trainer(env, params, learner, TrainConfig(episodes=2**30, num_envs=1, chunk_steps=steps))
+    runs, _ = trainer.init(jax.random.split(jax.random.key(0), seeds))
+    t = time.perf_counter()
+    runs, _ = trainer.run_chunk(runs)
+    jax.block_until_ready(runs)
+    compile_s = time.perf_counter() - t
+    state = {"runs": runs}
+
+    def chunk():
+        state["runs"], logs = trainer.run_chunk(state["runs"])
+        return logs.loss
+
+    seconds = best_time(chunk, repeats)
+    return {"seeds": seeds, "map": map_name, "steps": steps, "compile_s": compile_s,
+            "env_steps_per_s": seeds * steps / seconds}
+
+
+__all__ = ["benchmark_slam", "benchmark_slam_training"]

@@ -34,7 +34,7 @@ Design choices:
   ``coverage: float``, ``collision: bool``, ``success: bool``,
   ``extrinsic_reward: float`` and ``time: int`` (the fields of
   :class:`~activeslam.task.env.StepInfo`); with ``slam=True`` also ``sigma``, ``slam_pose``,
-  ``n_eff``, ``resampled`` and every criterion (``d_opt``, ``entropy``, ...).
+  ``n_eff``, ``updated``, ``resampled`` and every criterion (``d_opt``, ``entropy``, ...).
 """
 
 from __future__ import annotations

@@ -1,0 +1,163 @@
+"""Does the filter's Σ behave like pose uncertainty? Heuristic episodes with the filter on.
+
+:func:`heuristic_runs` drives N episodes of the reactive heuristic in one map with the
+filter beside the world (the task's own filter: 5 particles, 100 beams, 0.05 m cells, the
+update schedule of ``SLAMParams``) and records, per decision, the filter's mean pose μ and
+covariance Σ (Eq. 13-14), D-opt, whether it updated or resampled, and the true pose.
+:func:`consistency` turns them into:
+
+* the **NEES** of the mean pose, ``(μ − x)ᵀ Σ⁻¹ (μ − x)`` over (x, y, θ) (θ wrapped): 3 on
+  average for a consistent filter, above 7.81 on 5 % of the decisions (χ²₃, 95 %);
+* the **rank correlation** (Spearman) between D-opt and the squared position error of μ
+  over the decisions after the episode's first update, with a 95 % interval from a
+  bootstrap over episodes (decisions of one episode are not independent);
+* the 5/50/95 % **percentiles of D-opt** over decisions and the fraction of decisions where
+  R_aug's uncertainty term ``tanh(η / D-opt)`` (η = 0.01, Eq. 12) exceeds 0.99.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy import stats
+
+from activeslam.policies.heuristic import reactive_action
+from activeslam.task import ActiveSLAMEnv
+from activeslam.task.rewards import ETA
+from activeslam.uncertainty import EIGENVALUE_FLOOR
+
+CHI2_3_95 = 7.814727903251178
+"""The 95 % quantile of χ² with 3 degrees of freedom (NEES bound of a consistent filter)."""
+
+EVERY_DECISION = {"linear_update": 0.0, "angular_update": 0.0}
+"""The schedule that updates at every decision (the filter before gmapping's schedule)."""
+
+
+def heuristic_runs(map_name: str, episodes: int, steps: int = 500, seed: int = 0, **filter_overrides) -> dict:
+    """``episodes`` heuristic episodes of ``steps`` decisions in ``map_name``, in one jitted scan.
+
+    Args:
+      filter_overrides: SLAMParams fields (e.g. :data:`EVERY_DECISION`).
+    Returns:
+      host arrays [episodes, steps, ...]: ``mu``, ``sigma``, ``d_opt``, ``pose`` (the truth),
+      ``updated``, ``resampled``, ``alive`` (before the episode's end).
+    """
+    env = ActiveSLAMEnv(slam=True, coverage=False)
+    params = env.make_params(map_name, **filter_overrides)
+
+    @jax.jit
+    def run(key):
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, episodes), params)
+
+        def body(carry, k):
+            obs, state, alive = carry
+            action = jax.vmap(reactive_action)(obs)
+            obs, state, _, term, trunc, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+                jax.random.split(k, episodes), state, action, params)
+            out = dict(mu=info.slam_pose, sigma=info.sigma, d_opt=info.criteria["d_opt"], pose=state.pose,
+                       updated=info.updated, resampled=info.resampled, alive=alive)
+            return (obs, state, alive & ~(term | trunc)), out
+
+        init = (obs, state, jnp.ones(episodes, bool))
+        _, out = jax.lax.scan(body, init, jax.random.split(k_steps, steps))
+        return jax.tree.map(lambda a: jnp.swapaxes(a, 0, 1), out)
+
+    return {k: np.asarray(v) for k, v in run(jax.random.key(seed)).items()}
+
+
+def _after_first_update(runs: dict) -> np.ndarray:
+    """bool[E, T]: alive decisions at or after the episode's first update."""
+    return runs["alive"] & (np.cumsum(runs["updated"], axis=1) > 0)
+
+
+def nees(runs: dict) -> np.ndarray:
+    """f64[E, T] NEES of the mean pose, with Σ's eigenvalues floored as the criteria floor them
+    (:data:`~activeslam.uncertainty.EIGENVALUE_FLOOR`: a float32 Σ may be slightly indefinite);
+    NaN where Σ vanishes (every eigenvalue at the floor)."""
+    err = runs["mu"].astype(np.float64) - runs["pose"].astype(np.float64)
+    err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    sigma = runs["sigma"].astype(np.float64)
+    lam, vec = np.linalg.eigh(0.5 * (sigma + np.swapaxes(sigma, -1, -2)))
+    lam = np.maximum(lam, EIGENVALUE_FLOOR)
+    proj = np.einsum("...ji,...j->...i", vec, err)
+    out = np.sum(proj**2 / lam, -1)
+    return np.where(lam[..., -1] > EIGENVALUE_FLOOR, out, np.nan)
+
+
+def spearman_with_interval(d_opt: np.ndarray, sq_err: np.ndarray, mask: np.ndarray, n_boot: int = 1000,
+                           seed: int = 0) -> tuple[float, float, float]:
+    """Spearman's ρ between D-opt and the squared error over the masked decisions, and a 95 %
+    percentile-bootstrap interval resampling whole episodes (rows)."""
+    rows = [np.nonzero(m)[0] for m in mask]
+
+    def rho(episodes):
+        d = np.concatenate([d_opt[e, rows[e]] for e in episodes])
+        s = np.concatenate([sq_err[e, rows[e]] for e in episodes])
+        return stats.spearmanr(d, s).statistic
+
+    every = np.arange(len(rows))
+    rng = np.random.default_rng(seed)
+    boot = [rho(rng.choice(every, len(every))) for _ in range(n_boot)]
+    lo, hi = np.nanpercentile(boot, [2.5, 97.5])
+    return float(rho(every)), float(lo), float(hi)
+
+
+def consistency(runs: dict, percentile_episodes: int = 10) -> dict:
+    """The figures of the module docstring from :func:`heuristic_runs`' arrays."""
+    mask = _after_first_update(runs)
+    sq = np.sum((runs["mu"][..., :2].astype(np.float64) - runs["pose"][..., :2]) ** 2, -1)
+    e = nees(runs)[mask]
+    e = e[np.isfinite(e)]
+    rho, lo, hi = spearman_with_interval(runs["d_opt"].astype(np.float64), sq, mask)
+    first = runs["alive"][:percentile_episodes]
+    d10 = runs["d_opt"][:percentile_episodes][first].astype(np.float64)
+    return {
+        "episodes": int(mask.shape[0]),
+        "decisions": int(mask.sum()),
+        "updates_per_decision": float(runs["updated"][runs["alive"]].mean()),
+        "resamples_per_episode": float((runs["resampled"] & runs["alive"]).sum(1).mean()),
+        "rmse_position": float(np.sqrt(sq[mask].mean())),
+        "nees_median": float(np.median(e)),
+        "nees_p90": float(np.percentile(e, 90)),
+        "nees_within_95": float(np.mean(e <= CHI2_3_95)),
+        "spearman": rho,
+        "spearman_lo": lo,
+        "spearman_hi": hi,
+        "d_opt_p5": float(np.percentile(d10, 5)),
+        "d_opt_p50": float(np.percentile(d10, 50)),
+        "d_opt_p95": float(np.percentile(d10, 95)),
+        "tanh_above_099": float(np.mean(np.tanh(ETA / d10) > 0.99)),
+        "percentile_episodes": int(min(percentile_episodes, mask.shape[0])),
+    }
+
+
+def markdown(rows: list[dict], machine: str, command: str) -> str:
+    """Two tables (consistency; D-opt percentiles) of rows with ``map`` and ``schedule`` keys."""
+    lines = [
+        f"Command: `{command}`. Machine: {machine}.",
+        "",
+        "| map | schedule | episodes | updates / decision | resamplings / episode | position RMSE | NEES median | "
+        "NEES 90 % | NEES ≤ 7.81 | Spearman ρ(D-opt, error²) [95 % CI] | held (ρ > 0) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        held = "yes" if r["spearman_lo"] > 0 else "no"
+        lines.append(
+            f"| {r['map']} | {r['schedule']} | {r['episodes']} | {r['updates_per_decision']:.2f} | "
+            f"{r['resamples_per_episode']:.1f} | {r['rmse_position']:.3f} m | {r['nees_median']:.3g} | "
+            f"{r['nees_p90']:.3g} | {100 * r['nees_within_95']:.0f} % | {r['spearman']:.2f} "
+            f"[{r['spearman_lo']:.2f}, {r['spearman_hi']:.2f}] | {held} |")
+    lines += [
+        "",
+        "| map | schedule | episodes | D-opt 5 % | D-opt 50 % | D-opt 95 % | tanh(0.01 / D-opt) > 0.99 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['map']} | {r['schedule']} | {r['percentile_episodes']} | {r['d_opt_p5']:.2e} | "
+                     f"{r['d_opt_p50']:.2e} | {r['d_opt_p95']:.2e} | {100 * r['tanh_above_099']:.0f} % |")
+    return "\n".join(lines)
+
+
+__all__ = ["CHI2_3_95", "EVERY_DECISION", "consistency", "heuristic_runs", "markdown", "nees", "spearman_with_interval"]

@@ -1,0 +1,51 @@
+"""The consistency figures of the filter: NEES, the rank correlation and its interval."""
+
+import numpy as np
+from scipy import stats
+
+from activeslam.bench.slam_consistency import CHI2_3_95, consistency, heuristic_runs, nees, spearman_with_interval
+
+
+def test_nees_of_gaussian_errors_is_chi2_with_3_dof():
+    rng = np.random.default_rng(0)
+    n = 20000
+    a = rng.normal(size=(n, 3, 3)) * [0.1, 0.1, 0.05]
+    sigma = np.einsum("nij,nkj->nik", a, a) + 1e-4 * np.eye(3)
+    err = np.einsum("nij,nj->ni", np.linalg.cholesky(sigma), rng.normal(size=(n, 3)))
+    pose = rng.normal(size=(n, 3))
+    runs = {"mu": (pose + err)[None], "pose": pose[None], "sigma": sigma[None]}
+    e = nees(runs)[0]
+    assert abs(e.mean() - 3.0) < 0.1
+    assert abs(np.mean(e <= CHI2_3_95) - 0.95) < 0.01
+    assert abs(CHI2_3_95 - stats.chi2.ppf(0.95, 3)) < 1e-9
+    # Σ = 0 gives NaN, not a huge number; a slightly indefinite Σ is floored, never negative.
+    runs["sigma"] = np.zeros((1, n, 3, 3))
+    assert np.isnan(nees(runs)).all()
+    runs["sigma"] = np.broadcast_to(np.diag([1e-2, 1e-2, -1e-9]), (1, n, 3, 3))
+    assert (nees(runs) > 0).all()
+
+
+def test_spearman_interval_covers_the_truth_and_excludes_zero_only_when_related():
+    rng = np.random.default_rng(1)
+    x = rng.lognormal(size=(40, 50))
+    related = x * rng.lognormal(sigma=0.5, size=x.shape)
+    unrelated = rng.lognormal(size=x.shape)
+    mask = np.ones(x.shape, bool)
+    rho, lo, hi = spearman_with_interval(x, related, mask, n_boot=300)
+    assert lo > 0.5 and lo < rho < hi
+    rho, lo, hi = spearman_with_interval(x, unrelated, mask, n_boot=300)
+    assert lo < 0 < hi
+
+
+def test_heuristic_runs_report_the_filter_beside_the_truth():
+    runs = heuristic_runs("env1", 3, 24)
+    assert runs["mu"].shape == (3, 24, 3) and runs["sigma"].shape == (3, 24, 3, 3)
+    assert runs["alive"].all()
+    # 0.3 m a forward decision: an update within the first few decisions, not at every one.
+    assert 0.1 < runs["updated"].mean() < 0.9
+    # The filter starts at the known pose: its early error is small.
+    assert np.linalg.norm(runs["mu"][:, 0, :2] - runs["pose"][:, 0, :2], axis=-1).max() < 0.1
+    c = consistency(runs, percentile_episodes=2)
+    assert c["episodes"] == 3 and c["percentile_episodes"] == 2
+    assert 0 < c["d_opt_p5"] <= c["d_opt_p50"] <= c["d_opt_p95"]
+    assert 0 <= c["tanh_above_099"] <= 1 and c["nees_median"] > 0
