@@ -93,6 +93,12 @@ def _parser() -> argparse.ArgumentParser:
         default=0.5,
         help="resample when N_eff < this x particles (gmapping 0.5; the paper and the env 0.25)",
     )
+    ap.add_argument(
+        "--motion-noise",
+        type=_checked(float, lambda x: math.isfinite(x) and x >= 0, "a number >= 0"),
+        default=0.05,
+        help="motion-model noise srr = srt = str = stt (default 0.05; gmapping's ROS defaults are 0.1 0.2 0.1 0.2)",
+    )
     ap.add_argument("--matcher-iters", type=_at_least(0), default=18, help="hill-climbing iterations (6 poses each)")
     ap.add_argument("--free-samples", type=_at_least(0), default=16, help="free-space samples per beam")
     ap.add_argument("--fov", type=DEGREES, default=None, help="laser field of view (degrees; default: the log's PARAM or 180)")
@@ -154,6 +160,7 @@ def main(argv: list[str] | None = None) -> dict:
             seed=args.seed,
             usable_range=args.usable_range,
             resample_threshold=args.resample_threshold,
+            motion_noise=args.motion_noise,
             fov=None if args.fov is None else math.radians(args.fov),
             max_scans=args.max_scans,
             overwrite=args.overwrite,

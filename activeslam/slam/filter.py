@@ -214,22 +214,6 @@ def _clear_loop(maps: tuple[jnp.ndarray, ...], flags: jnp.ndarray, fills: tuple[
     return jax.lax.fori_loop(0, count, clear, tuple(maps))
 
 
-@jax.custom_batching.custom_vmap
-def _clear_where(maps, flags):
-    return _clear_loop(maps, flags, (0.0, grid.NO_MATCH))
-
-
-@_clear_where.def_vmap
-def _clear_where_vmap(axis_size, in_batched, maps, flags):
-    maps_batched, flags_batched = in_batched
-    maps = tuple(m if bt else jnp.broadcast_to(m, (axis_size,) + m.shape) for m, bt in zip(maps, maps_batched))
-    if not flags_batched:
-        flags = jnp.broadcast_to(flags, (axis_size,) + flags.shape)
-    flat = tuple(m.reshape((-1,) + m.shape[2:]) for m in maps)
-    out = _clear_where(flat, flags.reshape(-1))
-    return tuple(o.reshape(m.shape) for o, m in zip(out, maps)), tuple(True for _ in out)
-
-
 # ----------------------------------------------------------------------------- the filter
 
 
@@ -302,8 +286,8 @@ def reset_where(
 
     A ``jnp.where`` over the whole state would read and write every map of a batch at
     every step; here, also under vmap, only the maps of the environments that are done
-    are cleared (in place, in a loop over them), and the start scan is registered only
-    there (elsewhere its beams are masked out).
+    are cleared (in place, in a loop over them) and receive the start scan (in passes, as
+    the scheduled update's map update): a step where no episode ended touches no map.
 
     Args:
       key: PRNG key; done: bool[] whether to reset.
@@ -311,9 +295,14 @@ def reset_where(
       ranges: f32[n_beams] the new episode's first scan.
     """
     p = config.n_particles
-    counts, match = _clear_where((state.counts[None], state.match[None]), done[None])
-    counts, match = counts[0], match[0]
-    start = jnp.broadcast_to(jnp.asarray(pose, jnp.float32), (p, 3))
+    pose = jnp.asarray(pose, jnp.float32)
+    impl = str(jax.random.key_impl(key))
+    params_b = jax.tree.map(lambda a: jnp.asarray(a)[None], params)
+    args = (jnp.asarray(done, bool)[None], jax.random.key_data(key)[None], pose[None], state.counts[None],
+            state.match[None], state.origin[None], jnp.asarray(ranges, jnp.float32)[None],
+            jnp.asarray(beam_angles, jnp.float32)[None], params_b)
+    counts, match = (o[0] for o in _batched(_reset_batch, config, impl)(*args))
+    start = jnp.broadcast_to(pose, (p, 3))
     fresh = FilterState(
         particles=jnp.where(done, start, state.particles),
         log_weights=jnp.where(done, 0.0, state.log_weights),
@@ -327,8 +316,7 @@ def reset_where(
         turn=jnp.where(done, 0.0, state.turn),
         since=jnp.where(done, 0, state.since),
     )
-    masked = jnp.where(done, jnp.asarray(ranges, jnp.float32), jnp.nan)
-    return register_scan(key, fresh, masked, beam_angles, params, config)
+    return fresh
 
 
 def update_due(state: FilterState, odom_delta: jnp.ndarray, params: SLAMParams):
@@ -352,6 +340,68 @@ def _lanes(order, c, k, b):
     return idx, jnp.minimum(idx, b - 1), idx < b
 
 
+def _map_passes(order, n_passes, k, map_keys, poses, counts, match, origin, ranges, beam_angles, params, config):
+    """Register each listed filter's scan in its particles' maps at ``poses``, ``k`` filters a
+    pass, in place (``order``: i32 filter indices, ``b`` for none; every other argument has the
+    batch axis B). ``map_keys[e]`` is split into the particles' keys, as ``register_scan``."""
+    b, p = poses.shape[:2]
+    h, w = config.map_shape
+    hw = h * w
+    slot_of = lambda e: e[:, None] * p + jnp.arange(p, dtype=jnp.int32)  # noqa: E731
+
+    def map_pass(c, carry):
+        count_rows, match_rows = carry
+        idx, e, valid = _lanes(order, c, k, b)
+        prm = jax.tree.map(lambda a: a[e], params)
+        pkeys = jax.vmap(lambda key: jax.random.split(key, p))(map_keys[e])
+        cells = lambda key, org, pose, r, angles, prm: grid.scan_cells(key, org, pose, r, angles, prm, config)  # noqa: E731
+        free, hit_index, update, hi, hj, hit = jax.vmap(jax.vmap(cells, in_axes=(0, None, 0, None, None, None)))(
+            pkeys, origin[e], poses[e], ranges[e], beam_angles[e], prm)
+        slots = slot_of(e)
+        total = b * p * hw
+
+        def rows(local):
+            ok = valid.reshape((-1,) + (1,) * (local.ndim - 1)) & (local < hw)
+            return jnp.where(ok, slots.reshape(slots.shape + (1,) * (local.ndim - 2)) * hw + local, total).reshape(-1)
+
+        if config.n_free_samples:
+            count_rows = count_rows.at[rows(free), 1].add(1.0, mode="drop")
+        count_rows = count_rows.at[rows(hit_index)].add(update.reshape(-1, 4), mode="drop")
+        offers = lambda org, hi, hj, hit, prm, slot: grid.match_offers(  # noqa: E731
+            count_rows, match_rows, org, hi, hj, hit, prm, config, slot)
+        index, values = jax.vmap(jax.vmap(offers, in_axes=(None, 0, 0, 0, None, 0)))(
+            origin[e], hi, hj, hit & valid[:, None, None], prm, slots)
+        match_rows = match_rows.at[rows(index)].set(values.reshape(-1, 2), mode="drop")
+        return count_rows, match_rows
+
+    count_rows, match_rows = jax.lax.fori_loop(
+        0, n_passes, map_pass, (counts.reshape(b * p * hw, 4), match.reshape(b * p * hw, 2)))
+    return count_rows.reshape(counts.shape), match_rows.reshape(match.shape)
+
+
+def _due_order(due, config):
+    """(order, n_passes, k): the due filters' indices in passes of ``config.update_lanes(B)``."""
+    b = due.shape[0]
+    k = config.update_lanes(b)
+    passes = -(-b // k)
+    # One pass of padding beyond the last: with a single possible pass (k = b), the slice of
+    # the due filters would start at a constant 0, the loop's whole body would be invariant
+    # and XLA would hoist it out of the loop, running it even when nothing is due.
+    order = jnp.nonzero(due, size=(passes + 1) * k, fill_value=b)[0].astype(jnp.int32)
+    return order, (jnp.sum(due.astype(jnp.int32)) + k - 1) // k, k
+
+
+def _reset_batch(done, keys, pose, counts, match, origin, ranges, beam_angles, params, config, impl):
+    """Clear the maps of the ``done`` filters of a batch and register their first scan at
+    ``pose``, in place (every argument with the batch axis B; ``keys`` key data)."""
+    b, p = counts.shape[:2]
+    counts, match = _clear_loop((counts, match), done, (0.0, grid.NO_MATCH))
+    order, n_passes, k = _due_order(done, config)
+    poses = jnp.broadcast_to(pose[:, None, :], (b, p, 3))
+    keys = jax.random.wrap_key_data(keys, impl=impl)
+    return _map_passes(order, n_passes, k, keys, poses, counts, match, origin, ranges, beam_angles, params, config)
+
+
 def _update_batch(due, keys, drawn, log_weights, counts, match, origin, ranges, beam_angles, params, config, impl):
     """Steps 3-6 of the module docstring for the due filters of a batch, in place.
 
@@ -366,15 +416,8 @@ def _update_batch(due, keys, drawn, log_weights, counts, match, origin, ranges, 
     hw = h * w
     if b * p * hw >= 2**31:
         raise ValueError(f"{b} filters x {p} particles x {hw} cells exceed int32 cell indices; use smaller batches")
-    k = config.update_lanes(b)
-    passes = -(-b // k)
     keys = jax.random.wrap_key_data(keys, impl=impl)
-    count = jnp.sum(due.astype(jnp.int32))
-    # One pass of padding beyond the last: with a single possible pass (k = b), the slice of
-    # the due filters would start at a constant 0, the loop's whole body would be invariant
-    # and XLA would hoist it out of the loop, running it even when nothing is due.
-    order = jnp.nonzero(due, size=(passes + 1) * k, fill_value=b)[0].astype(jnp.int32)
-    n_passes = (count + k - 1) // k
+    order, n_passes, k = _due_order(due, config)
     slot_of = lambda e: e[:, None] * p + jnp.arange(p, dtype=jnp.int32)  # noqa: E731
     match_rows = match.reshape(b * p * hw, 2)
     lanes_of = lambda e: jax.tree.map(lambda a: a[e], params)  # noqa: E731
@@ -421,45 +464,19 @@ def _update_batch(due, keys, drawn, log_weights, counts, match, origin, ranges, 
     counts, match = _copy_slots_loop((counts, match), src)
 
     # 6. Mapping, pass by pass, in place.
-    def map_pass(c, carry):
-        count_rows, match_rows = carry
-        idx, e, valid = _lanes(order, c, k, b)
-        prm = lanes_of(e)
-        pkeys = jax.vmap(lambda key: jax.random.split(key, p))(keys[e, 1])
-        cells = lambda key, org, pose, r, angles, prm: grid.scan_cells(key, org, pose, r, angles, prm, config)  # noqa: E731
-        free, hit_index, update, hi, hj, hit = jax.vmap(jax.vmap(cells, in_axes=(0, None, 0, None, None, None)))(
-            pkeys, origin[e], after[e], ranges[e], beam_angles[e], prm)
-        slots = slot_of(e)
-        total = b * p * hw
-
-        def rows(local):
-            ok = valid.reshape((-1,) + (1,) * (local.ndim - 1)) & (local < hw)
-            return jnp.where(ok, slots.reshape(slots.shape + (1,) * (local.ndim - 2)) * hw + local, total).reshape(-1)
-
-        if config.n_free_samples:
-            count_rows = count_rows.at[rows(free), 1].add(1.0, mode="drop")
-        count_rows = count_rows.at[rows(hit_index)].add(update.reshape(-1, 4), mode="drop")
-        offers = lambda org, hi, hj, hit, prm, slot: grid.match_offers(  # noqa: E731
-            count_rows, match_rows, org, hi, hj, hit, prm, config, slot)
-        index, values = jax.vmap(jax.vmap(offers, in_axes=(None, 0, 0, 0, None, 0)))(
-            origin[e], hi, hj, hit & valid[:, None, None], prm, slots)
-        match_rows = match_rows.at[rows(index)].set(values.reshape(-1, 2), mode="drop")
-        return count_rows, match_rows
-
-    count_rows, match_rows = jax.lax.fori_loop(
-        0, n_passes, map_pass, (counts.reshape(b * p * hw, 4), match.reshape(b * p * hw, 2)))
-    counts, match = count_rows.reshape(counts.shape), match_rows.reshape(match.shape)
+    counts, match = _map_passes(order, n_passes, k, keys[:, 1], after, counts, match, origin, ranges, beam_angles, params,
+                                config)
     return poses, lw, weights, n_eff, resampled, src, score, loglik, matched, evaluations, after, counts, match
 
 
 @functools.lru_cache(maxsize=None)
-def _scheduled_update(config: SLAMConfig, impl: str):
-    """``_update_batch`` for ``config``, with a batching rule that folds new batch axes into
-    the leading one (nested vmaps: one batch of B1 * B2 * ... filters)."""
+def _batched(fn, config: SLAMConfig, impl: str):
+    """``fn`` (``_update_batch`` or ``_reset_batch``) for ``config``, with a batching rule that
+    folds new batch axes into the leading one (nested vmaps: one batch of B1 * B2 * ... filters)."""
 
     @jax.custom_batching.custom_vmap
     def update(*args):
-        return _update_batch(*args, config, impl)
+        return fn(*args, config, impl)
 
     @update.def_vmap
     def rule(axis_size, in_batched, *args):
@@ -518,7 +535,7 @@ def filter_step(
     params_b = jax.tree.map(lambda a: jnp.asarray(a)[None], params)
     args = (due[None], keys[None], drawn[None], state.log_weights[None], state.counts[None], state.match[None],
             state.origin[None], ranges[None], beam_angles[None], params_b)
-    out = _scheduled_update(config, impl)(*args)
+    out = _batched(_update_batch, config, impl)(*args)
     (before, log_weights, weights, n_eff, resampled, src, score, loglik, matched, evaluations, poses, counts,
      match) = (o[0] for o in out)
 

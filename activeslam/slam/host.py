@@ -61,7 +61,13 @@ def params_for_lidar(max_range, base: SLAMParams | None = None) -> SLAMParams:
     return base.replace(max_range=max_range, usable_range=max_range, free_range=max_range)
 
 
-def params_for_log(max_reading: float, usable_range: float = 30.0, resample_threshold: float = 0.5) -> SLAMParams:
+LOG_MOTION_NOISE = 0.05
+"""Motion-model noise (srr = srt = str = stt) for the real logs (``params_for_log``)."""
+
+
+def params_for_log(
+    max_reading: float, usable_range: float = 30.0, resample_threshold: float = 0.5, motion_noise: float = LOG_MOTION_NOISE
+) -> SLAMParams:
     """Params for a real log: gmapping's defaults for offline logs.
 
     * no-return at the log's largest reading (81.83 m on Intel), readings beyond
@@ -70,8 +76,18 @@ def params_for_log(max_reading: float, usable_range: float = 30.0, resample_thre
       through a window or an open door a no-return says little);
     * resampling at ``N_eff < n/2``: gmapping's own default. The paper's ``n/4`` (used in
       the environment) resamples less often; on Intel with 5 particles and the corrupted
-      odometry it loses track on most seeds (median ATE ~3 m against ~0.13 m at n/2, 4 seeds).
+      odometry it loses track on most seeds (median ATE ~3 m against ~0.13 m at n/2, 4 seeds);
+    * a motion model (srr = srt = str = stt = ``motion_noise``, 0.05) that covers the
+      odometry's error between two updates without dwarfing it. The ROS defaults (0.1, 0.2,
+      0.1, 0.2) spread the particles over 6-9 times the error of 5 %-corrupted odometry
+      (ACES, measured per update interval: |error| / model std 0.16 in x, 0.11 in theta),
+      far outside the hill climber's basin (from perturbations of that size it recovered the
+      pose 0 times in 20 at a scan of ACES); with 5 particles too few land inside it and the
+      filter loses track (ACES median ATE 16.5 m). At 0.05 the model's std is still about
+      twice the odometry's error (ratio 0.31 in x, 0.42 in theta).
     """
     max_range = float(max_reading) - 1e-3
     usable = min(usable_range, max_range)
-    return SLAMParams(max_range=max_range, usable_range=usable, free_range=0.0, resample_threshold=resample_threshold)
+    m = float(motion_noise)
+    return SLAMParams(max_range=max_range, usable_range=usable, free_range=0.0, resample_threshold=resample_threshold,
+                      srr=m, srt=m, str=m, stt=m)

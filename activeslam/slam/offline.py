@@ -30,7 +30,7 @@ import numpy as np
 from activeslam.slam import io, metrics
 from activeslam.slam.carmen import CarmenError, read_carmen
 from activeslam.slam.filter import filter_step, reset_filter
-from activeslam.slam.host import grid_for_trajectory, params_for_log
+from activeslam.slam.host import LOG_MOTION_NOISE, grid_for_trajectory, params_for_log
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
 from activeslam.world.sensors import noisy_odometry
 
@@ -112,7 +112,9 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
     Returns:
       (final FilterState, trace): ``trace`` a dict of per-scan arrays: ``mu`` f32[T, 3],
       ``sigma`` f32[T, 3, 3], ``n_eff`` f32[T], ``updated`` bool[T], ``resampled`` bool[T],
-      ``d_opt`` f32[T], ``weights`` f32[T, P], ``particles`` f32[T, P, 3] (after the step).
+      ``d_opt`` f32[T], ``weights`` f32[T, P], ``particles`` f32[T, P, 3] (after the step),
+      and the matcher's ``score``, ``likelihood`` f32[T, P], ``matched`` bool[T, P],
+      ``evaluations`` i32[T, P] (0 / False at a step without update).
     """
     k0, k_steps = jax.random.split(key)
     state = reset_filter(k0, config, params, start, origin, ranges[0], beam_angles)
@@ -122,7 +124,8 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
         state, info = filter_step(k, state, u, r, beam_angles, params, config)
         return state, dict(mu=info.mu, sigma=info.sigma, n_eff=info.n_eff, updated=info.updated,
                            resampled=info.resampled, d_opt=info.criteria["d_opt"], weights=info.weights,
-                           particles=info.particles)
+                           particles=info.particles, score=info.score, likelihood=info.likelihood,
+                           matched=info.matched, evaluations=info.evaluations)
 
     keys = jax.random.split(k_steps, increments.shape[0])
     return jax.lax.scan(body, state, (keys, increments, ranges[1:]))
@@ -288,6 +291,7 @@ def run_carmen_log(
     seed: int = 0,
     usable_range: float = 30.0,
     resample_threshold: float = 0.5,
+    motion_noise: float = LOG_MOTION_NOISE,
     fov: float | None = None,
     max_scans: int | None = None,
     margin: float = 10.0,
@@ -308,7 +312,7 @@ def run_carmen_log(
         (``atomic_output_dir``); None writes nothing.
       config: shapes (``n_beams`` and ``map_shape`` are set from the log).
       params: filter constants; default ``params_for_log`` (no-return at the log's
-        largest valid reading, ``usable_range``, ``resample_threshold``).
+        largest valid reading, ``usable_range``, ``resample_threshold``, ``motion_noise``).
       odom_noise: None (use the log's odometry) or the noise of ``corrupt_odometry``.
       noise_seed: seed of the odometry corruption; seed: the filter's seed.
       fov: the laser's field of view (rad); None: from the log (``CarmenLog.beam_angles``).
@@ -339,7 +343,7 @@ def run_carmen_log(
     if len(ranges) < MIN_SCANS:
         raise CarmenError(f"{log.source}: only {len(ranges)} scan to run; the filter needs at least {MIN_SCANS}")
     largest = float(log.ranges[valid].max())
-    params = params or params_for_log(largest, usable_range, resample_threshold)
+    params = params or params_for_log(largest, usable_range, resample_threshold, motion_noise)
     ranges, n_invalid = invalid_as_no_return(ranges, max(largest, float(params.max_range)))
     increments = metrics.relative_increments(odometry)
     if odom_noise is not None:
