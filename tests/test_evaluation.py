@@ -165,7 +165,9 @@ def test_d_opt_matches_a_numpy_recomputation_from_the_recorded_sigma(results):
         # float32 eigenvalues: relative error about 1e-6 of the largest eigenvalue.
         lam = np.linalg.eigvalsh(sigma)
         well = lam[:, 0] > 1e-3 * lam[:, -1]
-        assert well.sum() >= len(well) // 2
+        # Σ is rank-deficient where the weights rest on two or three particles (docs/SLAM.md);
+        # the comparison needs some well-conditioned steps in every episode.
+        assert well.sum() >= min(3, len(well)), well
         np.testing.assert_allclose(got[well], ref[well], rtol=2e-3)
         np.testing.assert_allclose(np.log(got), np.log(ref), atol=2.0)
         xy = np.asarray(traj["sigma_xy"])
