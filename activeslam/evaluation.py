@@ -83,7 +83,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from activeslam.agents.rollout import fold_in_keys, greedy_rollout
+from activeslam.agents.rollout import fold_in_keys, greedy_rollout, policy_rollout
+from activeslam.policies.base import POLICY_NAMES, make_policy
 from activeslam.runs.checkpoints import Policy, load_policy
 from activeslam.runs.config import has_checkpoint
 from activeslam.runs.machine import machine_info
@@ -305,10 +306,15 @@ def _norm(path: str) -> str:
 
 
 def check_inputs(workdirs: Sequence[str], maps: Sequence[str], episodes: int,
-                 names: dict[str, str] | None = None) -> None:
+                 names: dict[str, str] | None = None, policies: Sequence[str] = ()) -> None:
     """Raise :class:`EvaluationError` (one line) before anything is computed or written."""
-    if not workdirs:
-        raise EvaluationError("--workdir: give at least one training workdir")
+    if not workdirs and not policies:
+        raise EvaluationError("--workdir: give at least one training workdir (or --policies)")
+    unknown = [p for p in policies if p not in POLICY_NAMES]
+    if unknown:
+        raise EvaluationError(f"--policies: unknown {', '.join(unknown)}; valid: {', '.join(POLICY_NAMES)}")
+    if len(set(policies)) != len(policies):
+        raise EvaluationError(f"--policies: {','.join(policies)} lists a policy twice")
     if not maps:
         raise EvaluationError("--maps: give at least one map")
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
@@ -454,8 +460,10 @@ def evaluate_workdirs(
     chunk_steps: int = 25,
     overrides: dict | None = None,
     print_fn: Callable[[str], None] | None = print,
+    policies: Sequence[str] = (),
 ) -> dict:
-    """Greedy evaluation of every agent of ``workdirs`` on every map, with the SLAM on.
+    """Greedy evaluation of every agent of ``workdirs`` on every map, with the SLAM on, and of
+    every policy that does not learn named in ``policies`` (:data:`~activeslam.policies.base.POLICY_NAMES`).
 
     Args:
       workdirs: training workdirs (``python -m experiments.train --workdir``).
@@ -470,18 +478,23 @@ def evaluate_workdirs(
       overrides: ``{"SCOPE.FIELD": value}`` (``--set``, :func:`activeslam.runs.config.parse_overrides`)
         applied to the evaluation env on top of each training run's own.
       print_fn: where the progress lines go (None: silent).
+      policies: policies that do not learn (``random``, ``heuristic``, ``frontier``, ``toed``),
+        evaluated in the default task (with ``overrides``) under the same keys, as one
+        "seed" 0 each: their rows sit beside the agents' in every table.
 
     Returns:
       the JSON-able results dict (its keys: the module docstring).
     """
-    check_inputs(workdirs, maps, episodes, names)
+    policies = list(policies)
+    check_inputs(workdirs, maps, episodes, names, policies)
     if keep_trajectories < 0 or max_envs < 1 or chunk_steps < 1:
         raise EvaluationError("keep_trajectories must be >= 0, max_envs and chunk_steps >= 1")
     sources = _load_sources(workdirs, names)
     groups = _groups(sources)
     results: dict[str, Any] = {
         "schema": SCHEMA,
-        "config": {"workdirs": list(workdirs), "maps": list(maps), "episodes": int(episodes), "seed": int(seed),
+        "config": {"workdirs": list(workdirs), "policies": policies, "maps": list(maps), "episodes": int(episodes),
+                   "seed": int(seed),
                    "keep_trajectories": int(keep_trajectories), "slam": True, "policy": "greedy",
                    "overrides": dict(overrides or {})},
         "machine": machine_info(),
@@ -492,6 +505,10 @@ def evaluate_workdirs(
         for a, label in s.display.items():
             results["agents"][label] = {"workdir": s.workdir, "agent": a,
                                         "seeds": [sd for aa, sd in s.labels if aa == a]}
+    for name in policies:
+        if name in results["agents"]:
+            raise EvaluationError(f"--policies: {name} is also the label of a trained agent; name it apart (--names)")
+        results["agents"][name] = {"workdir": None, "agent": name, "seeds": [0]}
     for map_name in maps:
         grid = load_grid(map_name)
         map_entry: dict[str, Any] = {"agents": {}}
@@ -529,7 +546,59 @@ def evaluate_workdirs(
                 print_fn(f"{map_name}: {', '.join(group_names)}: {n_runs} runs x {episodes} episodes, "
                          f"{env_steps:,} env-steps in {wall:.1f} s (compile {compile_s:.1f} s, CPU {cpu:.0f} s, "
                          f"{env_steps / max(wall - compile_s, 1e-9):,.0f} env-steps/s)")
+        for name in policies:
+            entry = _policy_entry(name, grid, map_name, episodes, seed, keep_trajectories, max_envs, chunk_steps,
+                                  overrides)
+            map_entry.setdefault("max_steps", entry.pop("max_steps"))
+            map_entry.setdefault("success_coverage", entry.pop("success_coverage"))
+            map_entry.setdefault("start_pose", entry.pop("start_pose"))
+            map_entry["agents"][name] = entry
+            if print_fn is not None:
+                print_fn(f"{map_name}: {name}: {episodes} episodes, {entry['env_steps']:,} env-steps in "
+                         f"{entry['wall_s']:.1f} s (compile {entry['compile_s']:.1f} s)")
     return results
+
+
+def _policy_record(action, reward, terminated, truncated, info, state, params):
+    return step_record(action, reward, terminated, truncated, info)
+
+
+def _policy_entry(name: str, grid: GridMap, map_name: str, episodes: int, seed: int, keep_trajectories: int,
+                  max_envs: int, chunk_steps: int, overrides: dict | None) -> dict:
+    """One policy's results on one map (as :func:`_agent_entry`, under the keys of seed 0)."""
+    from activeslam.runs.config import ExperimentConfig
+
+    static, values = ExperimentConfig(overrides=dict(overrides or {})).env_settings()
+    env = ActiveSLAMEnv(TaskConfig(**{**static, "slam": True, "coverage": True}))
+    try:
+        params = env.make_params(grid, **values)
+    except (TypeError, ValueError) as err:
+        raise EvaluationError(f"--set: {err}") from None
+    policy = make_policy(name, occ_threshold=float(params.filter.occ_threshold))
+    max_steps = int(params.max_steps)
+
+    def act(memory, obs, state, key):
+        return policy.act(memory, obs, state.slam, key)
+
+    fn = functools.partial(policy_rollout, env, act, policy.init, max_steps=max_steps, record=_policy_record,
+                           chunk_steps=chunk_steps)
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    batch = max(1, min(episodes, max_envs))
+    parts, compile_s = [], 0.0
+    for start in range(0, episodes, batch):
+        keys = episode_keys(seed, [0], np.arange(start, start + batch))[0]
+        if start == 0:
+            compiled = _compiled(("policy", name, repr(env.config), max_steps, chunk_steps), fn, (keys, params))
+            compile_s = time.perf_counter() - t0
+        alive, rec = jax.device_get(compiled(keys, params))
+        parts.append({"alive": alive, **rec})
+    rec = {k: np.concatenate([p[k] for p in parts], axis=0)[None, :episodes] for k in parts[0]}
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    entry = _agent_entry(rec, [0], map_name, name, None, float(params.success_coverage), keep_trajectories)
+    entry.update(wall_s=wall, compile_s=compile_s, cpu_s=cpu, program=[name], env_steps=int(rec["alive"].sum()),
+                 max_steps=max_steps, success_coverage=float(params.success_coverage),
+                 start_pose=_rounded(np.asarray(params.map.start_pose)))
+    return entry
 
 
 def _agent_entry(rec: dict, seeds: list[int], map_name: str, label: str, workdir: str, success_coverage: float,

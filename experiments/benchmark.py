@@ -301,6 +301,18 @@ def _processes_note(rows: list[dict]) -> str:
 
 
 
+def policies_section(rows: list[dict], machine: str, command: str) -> str:
+    lines = ["## Policies: decision latency", "",
+             f"Command: `{command}`; machine: {machine}. Filter states after 60 decisions of the heuristic in the "
+             "map (SLAM on); median of 20 calls of the jitted, vmapped `act` (compile excluded, shown apart). "
+             "The D3QN row is the dueling network's forward pass and argmax.", "",
+             "| policy | batch | ms per call | ms per environment | compile (s) |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['policy']} | {r['batch']} | {r['latency_ms']:.3f} | {r['per_env_ms']:.3f} | "
+                     f"{r['compile_s']:.1f} |")
+    return "\n".join(lines)
+
+
 def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
@@ -317,10 +329,11 @@ def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "soak", "progress", "processes"],
+    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "policies", "soak", "progress", "processes"],
                         help="which benchmark to run (soak: 10 million env steps of the training loop, host and device "
                         "memory sampled; progress: the default training run with and without its progress bar; processes: "
-                        "training in 1 process and in 2 with jax.distributed)")
+                        "training in 1 process and in 2 with jax.distributed; policies: the decision latency of every policy, "
+                        "one environment and batched, beside a DQN forward pass)")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
@@ -372,6 +385,12 @@ def main(argv: list[str] | None = None) -> int:
             sb3 = None
             print(note)
         text = learner_section(rows, sb3, machine, command, note)
+    elif args.what == "policies":
+        from activeslam.bench.policies import benchmark_policies
+
+        machine = machine_info()
+        rows = benchmark_policies((1, 4) if args.quick else (1, 64), args.map, repeats=2 if args.quick else 20)
+        text = policies_section(rows, machine, command)
     elif args.what == "soak":
         from activeslam.bench.soak import soak
 

@@ -1,5 +1,8 @@
 """Greedy evaluation of trained agents with the SLAM on: ``python -m experiments.evaluate [flags]``.
 
+``--policies random,heuristic,frontier,toed`` adds the policies that do not learn (with or
+without ``--workdir``), evaluated in the same protocol and the same keys.
+
 The paper's Table 3 and Fig. 6 protocol (50 episodes per seed in env1-3)::
 
     python -m experiments.evaluate --workdir runs/dqn,runs/ddqn,runs/d3qn,runs/d3qn_aug \\
@@ -35,7 +38,10 @@ def parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     a = p.add_argument
-    a("--workdir", required=True, help="training workdir(s) of python -m experiments.train, comma-separated")
+    a("--workdir", default="", help="training workdir(s) of python -m experiments.train, comma-separated (or none, "
+      "with --policies)")
+    a("--policies", default="", help="policies that do not learn, evaluated beside the agents under the same keys, "
+      "comma-separated: random, heuristic, frontier (nearest frontier on the filter's map), toed (the TOED planner)")
     a("--maps", default="env1,env2,env3", help=f"maps, comma-separated, each {MAP_SPEC_HELP}")
     a("--episodes", type=int, default=50, help="greedy episodes per trained seed (paper: 50)")
     a("--seed", type=int, default=0, help="evaluation seed (resets, sensor noise, the filter)")
@@ -94,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from activeslam.evaluation import EvaluationError, check_inputs
 
-    workdirs, maps = _split(args.workdir), _split(args.maps)
+    workdirs, maps, policies = _split(args.workdir), _split(args.maps), _split(args.policies)
     from activeslam.runs.config import ConfigError, parse_overrides
 
     try:
@@ -103,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             overrides = parse_overrides(args.overrides)
         except ConfigError as err:
             raise EvaluationError(str(err)) from None
-        check_inputs(workdirs, maps, args.episodes, names)
+        check_inputs(workdirs, maps, args.episodes, names, policies)
         if args.trajectories < 0:
             raise EvaluationError(f"--trajectories must be >= 0, got {args.trajectories}")
         if args.max_envs < 1:
@@ -125,11 +131,11 @@ def main(argv: list[str] | None = None) -> int:
     from activeslam.evaluation import evaluate_workdirs, markdown_tables, write_results
     from activeslam.runs.checkpoints import CheckpointError
 
-    print(f"evaluating {', '.join(workdirs)} on {', '.join(maps)}: {args.episodes} greedy episodes per seed, SLAM on")
+    print(f"evaluating {', '.join(workdirs + policies)} on {', '.join(maps)}: {args.episodes} episodes per seed, SLAM on")
     try:
         results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
-                                    names=names, max_envs=args.max_envs, overrides=overrides)
-    except CheckpointError as err:  # every checkpoint of a workdir unreadable (a corrupt newest one only warns)
+                                    names=names, max_envs=args.max_envs, overrides=overrides, policies=policies)
+    except (CheckpointError, EvaluationError) as err:  # every checkpoint of a workdir unreadable (a corrupt newest one only warns)
         print(f"error: {err}", file=sys.stderr)
         return 2
     paths = write_results(results, args.out)

@@ -19,7 +19,7 @@ LAYERS = [
     {"activeslam.task"},
     {"activeslam.policies", "activeslam.agents", "activeslam.viz"},
     {"activeslam.runs"},
-    {"activeslam.evaluation", "activeslam.bench", "activeslam.report"},
+    {"activeslam.evaluation", "activeslam.exploration", "activeslam.bench", "activeslam.report"},
     {"experiments"},
 ]
 # Layers that are peers but must not know each other (the learners choose actions without the world).

@@ -107,3 +107,79 @@ def greedy_rollout(
     # Time-major [T, R, N, ...] -> [R, N, T, ...]; steps never run keep alive = False.
     alive, records = jax.tree.map(lambda b: jnp.moveaxis(b[:max_steps], 0, 2), buffer)
     return alive, records
+
+
+def policy_rollout(
+    env: Any,
+    act: Callable[[Any, jnp.ndarray, Any, jax.Array], tuple[jnp.ndarray, Any]],
+    init: Callable[[], Any],
+    keys: jax.Array,
+    params: Any,
+    max_steps: int,
+    record: Callable[..., Any],
+    step_keys: Callable[[jax.Array, int], jax.Array] = fold_in_keys,
+    chunk_steps: int = 25,
+    on_chunk: Callable[[jnp.ndarray], None] | None = None,
+    batched_params: bool = False,
+) -> tuple[jnp.ndarray, Any]:
+    """Episodes of a policy with memory, N of them in lockstep (pure; jit it).
+
+    As :func:`greedy_rollout` for one policy and keys [N], with ``act(policy_state, obs,
+    env_state, key) -> (i32[] action, policy_state)`` for one environment (static; vmapped
+    here) and ``init() -> policy_state`` its memory at the reset. Step ``t``'s env key is
+    the same as :func:`greedy_rollout`'s; the policy's key is ``fold_in`` of it with 1.
+    ``record`` may also read the env state after the step: it is called as
+    ``record(action, reward, terminated, truncated, info, state, params)``. With
+    ``batched_params`` every leaf of ``params`` has a leading [N] axis (episode ``i`` runs
+    with its own params, e.g. its own map: ``stack_maps``).
+
+    Returns:
+      ``(alive bool[N, max_steps], records)`` with record leaves [N, max_steps, ...].
+    """
+    n_chunks = -(-max_steps // chunk_steps)
+    padded = n_chunks * chunk_steps
+    (n,) = keys.shape
+
+    p_axis = 0 if batched_params else None
+
+    def reset_one(key, prm):
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = env.reset(k_reset, prm)
+        return obs, state, init(), step_keys(k_steps, max_steps)
+
+    obs, state, memory, all_keys = jax.vmap(reset_one, in_axes=(0, p_axis))(keys, params)
+
+    def env_step(key, obs, state, memory, prm):
+        action, memory = act(memory, obs.astype(jnp.float32), state, jax.random.fold_in(key, 1))
+        obs, state, reward, terminated, truncated, info = env.step(key, state, action, prm)
+        return obs, state, memory, terminated | truncated, record(action, reward, terminated, truncated, info, state, prm)
+
+    batched_step = jax.vmap(env_step, in_axes=(0, 0, 0, 0, p_axis))
+
+    def one_step(carry, t):
+        obs, state, memory, alive = carry
+        k = all_keys[:, jnp.minimum(t, max_steps - 1)]
+        obs, state, memory, done, rec = batched_step(k, obs, state, memory, params)
+        return (obs, state, memory, alive & ~done & (t + 1 < max_steps)), (alive, rec)
+
+    example = jax.eval_shape(lambda c: one_step(c, jnp.zeros((), jnp.int32))[1], (obs, state, memory, jnp.ones(n, bool)))
+    buffer = jax.tree.map(lambda s: jnp.zeros((padded,) + s.shape, s.dtype), example)
+
+    def cond(carry):
+        c, *_, alive, _ = carry
+        return (c < n_chunks) & jnp.any(alive)
+
+    def body(carry):
+        c, obs, state, memory, alive, buffer = carry
+        t0 = c * chunk_steps
+        (obs, state, memory, alive), recs = jax.lax.scan(one_step, (obs, state, memory, alive),
+                                                         t0 + jnp.arange(chunk_steps))
+        buffer = jax.tree.map(lambda b, x: jax.lax.dynamic_update_slice_in_dim(b, x, t0, 0), buffer, recs)
+        if on_chunk is not None:
+            jax.debug.callback(on_chunk, t0 + chunk_steps)
+        return c + 1, obs, state, memory, alive, buffer
+
+    init_carry = (jnp.zeros((), jnp.int32), obs, state, memory, jnp.ones(n, bool), buffer)
+    *_, buffer = jax.lax.while_loop(cond, body, init_carry)
+    alive, records = jax.tree.map(lambda b: jnp.moveaxis(b[:max_steps], 0, 1), buffer)
+    return alive, records

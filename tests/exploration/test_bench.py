@@ -1,0 +1,82 @@
+"""The exploration benchmark's program: map accuracy, the episode records and their budgets,
+and ``python -m experiments.evaluate --policies`` beside the trained agents' protocol."""
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from activeslam.exploration import bench, metrics
+from activeslam.slam import host
+from activeslam.slam.types import FilterState
+from activeslam.world.io import load_map
+from experiments import evaluate as evaluate_cli
+
+
+def _filter_with(counts_best: np.ndarray, n_particles: int = 3) -> FilterState:
+    h, w, _ = counts_best.shape
+    counts = np.zeros((n_particles, h, w, 4), np.float32)
+    counts[1] = counts_best  # the best particle is 1
+    z = jnp.zeros(())
+    return FilterState(particles=jnp.zeros((n_particles, 3)), log_weights=jnp.asarray([-5.0, 0.0, -3.0]),
+                       counts=jnp.asarray(counts), match=jnp.zeros((n_particles, h, w, 2)), origin=jnp.zeros(2),
+                       step=z, n_resamples=z, n_updates=z, travel=z, turn=z, since=z)
+
+
+def test_map_accuracy_counts_the_observed_cells_that_agree_with_the_true_map():
+    m = host.MARGIN_CELLS
+    occupancy = np.zeros((12, 14), bool)
+    occupancy[5, :] = True
+    h, w = 12 + 2 * m + 2, 14 + 2 * m + 2
+    counts = np.zeros((h, w, 4), np.float32)
+    # Observe rows 3..7 of the world map, correctly: walls hit, free cells only visited.
+    for i in range(3, 8):
+        for j in range(14):
+            counts[i + m, j + m, 1] = 4.0
+            counts[i + m, j + m, 0] = 4.0 if occupancy[i, j] else 0.0
+    filt = _filter_with(counts)
+    assert float(bench.map_accuracy(filt, jnp.asarray(occupancy), 0.1)) == pytest.approx(1.0)
+    # Two wrong cells out of 5 * 14 observed.
+    counts[5 + m, 0 + m, 0] = 0.0
+    counts[3 + m, 2 + m, 0] = 3.0
+    filt = _filter_with(counts)
+    assert float(bench.map_accuracy(filt, jnp.asarray(occupancy), 0.1)) == pytest.approx(68 / 70, rel=1e-6)
+    # A cell in the margin, outside the world map, counts as free.
+    counts[1, 1, 1] = 2.0
+    counts[1, 1, 0] = 2.0
+    assert float(bench.map_accuracy(_filter_with(counts), jnp.asarray(occupancy), 0.1)) == pytest.approx(68 / 71)
+
+
+def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
+    grids = [load_map("env2"), load_map("env1")]
+    rec = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50])
+    assert rec["alive"].shape == (4, 50)
+    np.testing.assert_array_equal(rec["alive"].sum(1), [25, 25, 50, 50])  # the heuristic does not crash here
+    # The env's own time limit is the episode's budget (not the task's default 500).
+    long = bench.explore(bench.make_policy("heuristic"), [load_map("env1")], episodes=1, seed=3, budgets=[600])
+    assert long["alive"].sum() == 600
+    np.testing.assert_array_equal(rec["map"], [0, 0, 1, 1])
+    np.testing.assert_allclose(rec["start_pose"], [grids[0].start_pose] * 2 + [grids[1].start_pose] * 2)
+    cov = np.where(rec["alive"], rec["coverage"], np.nan)
+    assert np.all(np.diff(cov[:, :25], axis=1) >= -1e-6)  # coverage never falls
+    table = metrics.episode_table(rec, 50)
+    assert np.all(table["distance"] > 1.0) and np.all(table["map_accuracy_final"] > 0.8)
+    # Two episodes of one map differ only by their noise streams; the same seed gives the same records.
+    again = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50])
+    np.testing.assert_array_equal(again["pose"], rec["pose"])
+
+
+def test_evaluate_runs_policies_without_a_workdir_and_refuses_an_unknown_one(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert evaluate_cli.main(["--policies", "random", "--maps", "env2", "--episodes", "2", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())
+    entry = results["maps"]["env2"]["agents"]["random"]
+    assert entry["seeds"][0]["episodes"] == 2
+    assert entry["summary"]["collision_rate"]["mean"] == 1.0  # random driving hits a wall within 500 decisions
+    assert results["agents"]["random"] == {"workdir": None, "agent": "random", "seeds": [0]}
+    bad = tmp_path / "bad.json"
+    assert evaluate_cli.main(["--policies", "random,astar", "--maps", "env2", "--out", str(bad)]) == 2
+    assert "unknown astar" in capsys.readouterr().err and not bad.exists()
+    assert evaluate_cli.main(["--maps", "env2", "--out", str(bad)]) == 2
+    assert not bad.exists()
