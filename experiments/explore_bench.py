@@ -8,6 +8,7 @@ policy: success (coverage > 95 %), the area under the coverage curve, decisions 
 95 % coverage, collisions, distance driven, the ATE of the filter's mean, the map accuracy
 of the best particle's map and the median D-opt, each with a 95 % bootstrap interval (by
 map, then by episode), and every policy's paired difference against the heuristic.
+``--workdir`` adds trained agents (every run of each workdir, greedy, the same keys).
 
 Writes ``runs/benchmarks/EXPLORATION.md`` (``--out``) with a coverage figure beside it and
 the raw results as JSON, or the project's docs/EXPLORATION.md with ``--docs``.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
 import sys
 
 from experiments.benchmark import write_section
@@ -26,9 +28,55 @@ DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "EXPLORATION.md"
 DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "EXPLORATION.md"
 HEADER = """# Exploration benchmark
 
-Every figure here comes from `python -m experiments.explore_bench`; the policies are in
-`activeslam/policies/`, the suites in `activeslam/world/suites.py`, the metrics in
-`activeslam/exploration/metrics.py`.
+Every figure here comes from `python -m experiments.explore_bench` (the command and the
+machine are stated above each table); the policies are in `activeslam/policies/`, the map
+suites in `activeslam/world/suites.py`, the metrics in `activeslam/exploration/`.
+
+## What runs
+
+Every policy drives the same simulated robot (100-beam lidar, the paper's three actions)
+with the same particle filter (5 particles, gmapping's update schedule) and the same
+evaluation: the robot starts at the map's own start pose, an episode ends at a collision or
+at its decision budget, and every policy sees the same noise streams on the same map
+(common random numbers). A policy sees what the robot sees (its lidar and its filter),
+never the ground truth.
+
+- **random**: uniformly random actions.
+- **heuristic**: the reactive lidar rule the deep agents are initialised with: forward while
+  the front sector reads more than 0.9 m, else turn to the freer side.
+- **frontier**: nearest-frontier exploration on the best particle's map, pooled to 0.1 m
+  cells: the nearest reachable frontier by path cost (4-connected, walls inflated by
+  0.2 m, steps near walls cost more) becomes the target and is kept until it is explored,
+  unreachable or timed out; a follower drives toward the path's waypoint 0.5 m ahead,
+  checks the band a forward step sweeps and the creep of its turns against the lidar.
+- **toed**: the same machinery with candidates (frontier cells, and places at least 3 m
+  away that re-observe mapped structure) scored by utility
+  `IG − 0.03 log(D(Σ')/D(Σ)) − l / 10 m`: IG the frontier cells in a 4 × 4 m footprint, Σ'
+  the filter's Σ composed by Eq. A14 with the motion noise of the path and blended toward
+  a matched pose's covariance where the footprint holds mapped walls, l the path length.
+- **trained agents** (`--workdir`): every run of a training workdir, greedy.
+
+## Suites and budgets
+
+- **builtin**: env1, env2, env3 (the paper's worlds).
+- **mazes**, **rooms**: held-out procedural maps (randomized-DFS mazes with loops;
+  rooms joined by corridors), seeds from 10^9 up, disjoint from every training seed
+  (0 to 10^6), sizes from 10 × 10 m to 30 × 25 m spread evenly in log-area over the suite,
+  corridors from 0.7 m wide.
+- **budget**: 500 decisions at env1's reachable area (46.4 m²), proportional to the area
+  beyond, rounded up to 25: `max(500, 25 ceil(500 A / 46.36 / 25))`.
+
+## Metrics
+
+Per episode: success (coverage above 95 % of the reachable free cells, ground truth),
+the area under coverage against decisions up to the budget, decisions to 90 % and 95 %
+coverage (an episode that never gets there counts its budget), collision, distance
+driven, the ATE (RMS position error of the filter's mean pose, no alignment: both are in
+the world frame), map accuracy (the fraction of the best particle's observed cells whose
+occupancy agrees with the true map) and the median D-opt. Each is given as mean [95 %
+interval], the interval a percentile bootstrap resampling maps, then episodes within each
+map; the paired differences against the heuristic resample the same way, and "held" means
+the policy is better with the interval excluding zero ("not held": worse, excluding zero).
 """
 
 
@@ -41,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"comma-separated policies of {', '.join(POLICY_NAMES)} (default %(default)s)")
     parser.add_argument("--suites", default=",".join(SUITES),
                         help=f"comma-separated suites of {', '.join(SUITES)} (default %(default)s)")
+    parser.add_argument("--workdir", default="", help="trained agents to add, comma-separated training workdirs, "
+                        "each LABEL=DIR or DIR (every run of a workdir, greedy)")
     parser.add_argument("--n-maps", type=int, default=20, help="maps per procedural suite (default 20)")
     parser.add_argument("--take", type=int, default=None,
                         help="run only the first N maps of each procedural suite (its smallest; default all)")
@@ -61,8 +111,23 @@ def main(argv: list[str] | None = None) -> int:
 
     from activeslam.exploration.bench import benchmark, coverage_figure, default_suites, markdown
 
+    agents = {}
+    for item in [w for w in args.workdir.split(",") if w]:
+        label, _, path = item.rpartition("=")
+        label = label or pathlib.Path(path).name
+        if label in agents or label in policies:
+            parser.error(f"--workdir: the label {label} is given twice; write LABEL=DIR")
+        agents[label] = path
+    from activeslam.evaluation import EvaluationError, check_workdir
+
+    try:
+        for path in agents.values():
+            check_workdir(path)
+    except EvaluationError as err:
+        parser.error(str(err))
     maps = default_suites(suites, args.n_maps, args.take)
-    results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True))
+    results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True),
+                        agents=agents)
     path = DOC if args.docs else pathlib.Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure = path.parent / ("figures" if args.docs else "") / "exploration_coverage.png"
@@ -75,8 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join([f"Command: `{command.strip()}`; machine: {results['machine']}; {wall:.0f} s of rollouts "
                       "(compile included).", "", markdown(results),
                       f"![coverage]({figure.relative_to(path.parent).as_posix()})"])
-    if not path.exists():
-        path.write_text(HEADER)
+    if not path.exists() or not path.read_text().startswith(HEADER):
+        old = path.read_text() if path.exists() else ""
+        section = re.search(r"<!-- exploration:start -->.*?<!-- exploration:end -->", old, flags=re.S)
+        path.write_text(HEADER + ("\n" + section.group(0) + "\n" if section else ""))
     write_section("exploration", text, path)
     print(f"wrote {path}, {figure} and {raw}")
     return 0

@@ -59,6 +59,9 @@ def parser() -> argparse.ArgumentParser:
       "occupied (default 0.5)")
     a("--start-pose", type=_pose, default=None, metavar="X,Y,THETA", help="start pose in metres and radians, "
       "replacing the map's own (validated: free, 0.2 m from any wall)")
+    a("--train-maps", default=None, metavar="KIND:N", help="train on N procedural 10 x 10 m maps (KIND maze, rooms or "
+      "mixed; seeds 0..N-1, disjoint from the held-out suites), a new one drawn per episode; --map is then the map of "
+      "the greedy evaluations during training")
     a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")
     a("--seeds", type=int, default=None, help=f"seeds, trained side by side in one vmapped program "
       f"(default {DEFAULTS['seeds']}; paper 5)")
@@ -125,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     from activeslam.runs.checkpoints import CheckpointError
     from activeslam.runs.experiment import run_experiment
 
-    print(f"training {config.agent} in {config.map}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
+    where = (f"{config.train_maps} procedural maps (evaluated in {config.map})" if config.train_maps else config.map)
+    print(f"training {config.agent} in {where}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
     try:  # a constant out of range (checked as the envs are built), no readable checkpoint, a writer first
         run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)
     except (ConfigError, CheckpointError, WorkdirBusy) as err:

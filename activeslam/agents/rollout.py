@@ -121,6 +121,7 @@ def policy_rollout(
     chunk_steps: int = 25,
     on_chunk: Callable[[jnp.ndarray], None] | None = None,
     batched_params: bool = False,
+    init_memory: Any = None,
 ) -> tuple[jnp.ndarray, Any]:
     """Episodes of a policy with memory, N of them in lockstep (pure; jit it).
 
@@ -131,7 +132,8 @@ def policy_rollout(
     ``record`` may also read the env state after the step: it is called as
     ``record(action, reward, terminated, truncated, info, state, params)``. With
     ``batched_params`` every leaf of ``params`` has a leading [N] axis (episode ``i`` runs
-    with its own params, e.g. its own map: ``stack_maps``).
+    with its own params, e.g. its own map: ``stack_maps``). ``init_memory`` (leaves [N, ...]),
+    when given, replaces ``init()`` as the episodes' first memory (e.g. which trained run drives).
 
     Returns:
       ``(alive bool[N, max_steps], records)`` with record leaves [N, max_steps, ...].
@@ -145,9 +147,11 @@ def policy_rollout(
     def reset_one(key, prm):
         k_reset, k_steps = jax.random.split(key)
         obs, state = env.reset(k_reset, prm)
-        return obs, state, init(), step_keys(k_steps, max_steps)
+        return obs, state, (init() if init_memory is None else ()), step_keys(k_steps, max_steps)
 
     obs, state, memory, all_keys = jax.vmap(reset_one, in_axes=(0, p_axis))(keys, params)
+    if init_memory is not None:
+        memory = init_memory
 
     def env_step(key, obs, state, memory, prm):
         action, memory = act(memory, obs.astype(jnp.float32), state, jax.random.fold_in(key, 1))

@@ -33,6 +33,7 @@ import numpy as np
 from activeslam.agents.rollout import policy_rollout
 from activeslam.exploration import metrics
 from activeslam.policies.base import ExplorationPolicy, make_policy
+from activeslam.runs.checkpoints import Policy, load_policy
 from activeslam.runs.machine import machine_info
 from activeslam.slam import host
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
@@ -78,31 +79,58 @@ def explore(policy: ExplorationPolicy, grids: Sequence[GridMap], episodes: int =
     budget), ``alive`` cut at each episode's own budget, ``start_pose`` [M, 3], ``map`` [M]
     (the map's index), ``budget`` [M], and ``wall_s`` (compile included).
     """
+
+    def act(memory, obs, state, key):
+        return policy.act(memory, obs, state.slam, key)
+
+    return _explore(lambda extra: act, policy.init, None, (), grids, episodes, seed, budgets, chunk_steps)
+
+
+def explore_agent(trained: Policy, grids: Sequence[GridMap], episodes: int = 1, seed: int = 0,
+                  budgets: Sequence[int] | None = None, chunk_steps: int = 25) -> dict[str, np.ndarray]:
+    """As :func:`explore` for every trained run of a workdir (:func:`activeslam.runs.checkpoints.load_policy`),
+    greedy: M = maps x runs x episodes (map-major, then run); episode ``e`` of a map has the
+    same key for every run and for :func:`explore`'s policies (common random numbers).
+    ``run`` [M] says which run drove."""
+    runs = len(trained.labels)
+
+    def make_act(states):
+        def act(memory, obs, state, key):
+            mine = jax.tree.map(lambda x: x[memory], states)  # only what greedy_action reads is kept
+            return trained.agent.greedy_action(mine, obs[None])[0].astype(jnp.int32), memory
+        return act
+
+    run_of = np.tile(np.repeat(np.arange(runs), episodes), len(list(grids)))
+    out = _explore(make_act, None, jnp.asarray(run_of, jnp.int32), trained.states, grids, episodes, seed, budgets,
+                   chunk_steps, repeat=runs)
+    out["run"] = run_of
+    return out
+
+
+def _explore(make_act, init, init_memory, extra, grids, episodes, seed, budgets, chunk_steps, repeat: int = 1):
     grids = list(grids)
     budgets = [decision_budget(g) for g in grids] if budgets is None else list(budgets)
     env = ActiveSLAMEnv(TaskConfig(slam=True, coverage=True))
     stacked = stack_maps(grids)
     params = env.make_params(stacked)
     n_maps, max_steps = len(grids), max(budgets)
-    rep = lambda x: jnp.repeat(x, episodes, axis=0)  # noqa: E731
-    params = jax.tree.map(rep, params)
-    budget = np.repeat(np.asarray(budgets), episodes)
+    per_map = repeat * episodes
+    params = jax.tree.map(lambda x: jnp.repeat(x, per_map, axis=0), params)
+    budget = np.repeat(np.asarray(budgets), per_map)
     params = params.replace(max_steps=jnp.asarray(budget, jnp.int32))  # each episode's own time limit
     base = jax.random.key(seed)
-    keys = jnp.stack([jax.random.fold_in(jax.random.fold_in(base, m), e) for m in range(n_maps) for e in range(episodes)])
-
-    def act(memory, obs, state, key):
-        return policy.act(memory, obs, state.slam, key)
-
-    program = jax.jit(lambda k, p: policy_rollout(env, act, policy.init, k, p, max_steps, _record,
-                                                  chunk_steps=chunk_steps, batched_params=True))
+    keys = jnp.stack([jax.random.fold_in(jax.random.fold_in(base, m), e)
+                      for m in range(n_maps) for _ in range(repeat) for e in range(episodes)])
+    program = jax.jit(lambda k, p, x, mem: policy_rollout(env, make_act(x), init, k, p, max_steps, _record,
+                                                          chunk_steps=chunk_steps, batched_params=True,
+                                                          init_memory=mem))
     t0 = time.perf_counter()
-    alive, rec = jax.block_until_ready(program(keys, params))
+    alive, rec = jax.block_until_ready(program(keys, params, extra, init_memory))
     wall = time.perf_counter() - t0
     out = {k: np.asarray(v) for k, v in rec.items()}
     out["alive"] = np.asarray(alive) & (np.arange(max_steps)[None, :] < budget[:, None])
-    out["start_pose"] = np.repeat(np.asarray([g.start_pose for g in grids], np.float64), episodes, axis=0)
-    out["map"] = np.repeat(np.arange(n_maps), episodes)
+    out["start_pose"] = np.repeat(np.asarray([g.start_pose for g in grids], np.float64), per_map, axis=0)
+    out["map"] = np.repeat(np.arange(n_maps), per_map)
     out["budget"] = budget
     out["wall_s"] = wall
     return out
@@ -117,28 +145,34 @@ def _summary(table: dict[str, np.ndarray], groups: np.ndarray, seed: int) -> dic
 
 
 def benchmark(policies: Sequence[str | ExplorationPolicy], suites: dict[str, Sequence[GridMap]], episodes: int = 2,
-              seed: int = 0, reference: str = "heuristic", progress: Callable[[str], None] | None = None) -> dict:
-    """Every policy on every suite (see the module docstring); a JSON-able dict."""
+              seed: int = 0, reference: str = "heuristic", progress: Callable[[str], None] | None = None,
+              agents: dict[str, str] | None = None) -> dict:
+    """Every policy, and every trained agent of ``agents`` (``{label: workdir}``, all its runs
+    greedy), on every suite (see the module docstring); a JSON-able dict."""
     policies = [make_policy(p) if isinstance(p, str) else p for p in policies]
+    agents = dict(agents or {})
+    trained = {label: load_policy(w) for label, w in agents.items()}
     results: dict[str, Any] = {"schema": SCHEMA, "machine": machine_info(),
-                               "config": {"policies": [p.name for p in policies], "episodes": episodes, "seed": seed,
-                                          "reference": reference}, "suites": {}}
+                               "config": {"policies": [p.name for p in policies], "agents": agents,
+                                          "episodes": episodes, "seed": seed, "reference": reference}, "suites": {}}
     for suite, grids in suites.items():
         grids = list(grids)
         budgets = [decision_budget(g) for g in grids]
         entry = {"maps": [g.name for g in grids], "budgets": budgets, "policies": {}}
-        tables = {}
-        for policy in policies:
-            rec = explore(policy, grids, episodes, seed, budgets)
+        tables, groups_of = {}, {}
+        runners = [(p.name, lambda p=p: explore(p, grids, episodes, seed, budgets)) for p in policies]
+        runners += [(label, lambda t=t: explore_agent(t, grids, episodes, seed, budgets)) for label, t in trained.items()]
+        for name, run in runners:
+            rec = run()
             table = metrics.episode_table(rec, max(budgets))
             for level in ("decisions_to_90", "decisions_to_95"):  # censored at the episode's budget
                 table[level] = np.where(np.isnan(table[level]), rec["budget"], table[level])
-            tables[policy.name] = table
+            tables[name], groups_of[name] = table, rec["map"]
             curve = metrics.coverage_vs_decisions(rec["coverage"], rec["alive"], max(budgets))
             dist = metrics.coverage_vs_distance(rec["coverage"], rec["alive"], rec["pose"], rec["start_pose"],
                                                 DISTANCE_GRID_M)
             env_steps = int(rec["alive"].sum())
-            entry["policies"][policy.name] = {
+            entry["policies"][name] = {
                 "summary": _summary(table, rec["map"], seed),
                 "episodes": {k: np.asarray(v, np.float64).tolist() for k, v in table.items()},
                 "map": rec["map"].tolist(),
@@ -147,23 +181,36 @@ def benchmark(policies: Sequence[str | ExplorationPolicy], suites: dict[str, Seq
                 "wall_s": rec["wall_s"], "env_steps": env_steps,
             }
             if progress is not None:
-                s = entry["policies"][policy.name]["summary"]
-                progress(f"{suite} {policy.name}: SR {s['success']['mean']:.2f}, decisions to 95 % "
+                s = entry["policies"][name]["summary"]
+                progress(f"{suite} {name}: SR {s['success']['mean']:.2f}, decisions to 95 % "
                          f"{s['decisions_to_95']['mean']:.0f}, collisions {s['collision']['mean']:.2f} "
                          f"({rec['wall_s']:.0f} s, {env_steps} decisions)")
-        groups = np.repeat(np.arange(len(grids)), episodes)
         if reference in tables:
             for name, table in tables.items():
                 if name == reference:
                     continue
                 diffs = {}
                 for k in METRICS:
-                    d, lo, hi = metrics.diff_ci(table[k], tables[reference][k], seed=seed, groups=groups)
+                    x, y, g = _paired(table[k], groups_of[name], tables[reference][k], groups_of[reference])
+                    d, lo, hi = metrics.diff_ci(x, y, seed=seed, groups=g)
                     better = -1 if k in LOWER_IS_BETTER else +1
                     diffs[k] = {"diff": d, "lo": lo, "hi": hi, "better": metrics.verdict(lo, hi, better)}
                 entry["policies"][name]["vs_reference"] = diffs
         results["suites"][suite] = entry
     return results
+
+
+def _paired(x, gx, y, gy):
+    """Episodes of two rows paired by map and episode. A trained agent's row holds R runs per
+    map episode (map-major, then run, then episode): it is averaged over its runs first, so
+    each map episode pairs with the reference's same episode (same keys)."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if len(x) != len(y):
+        maps = len(np.unique(gy))
+        r, episodes = len(x) // len(y), len(y) // maps
+        with np.errstate(all="ignore"):
+            x = np.nanmean(x.reshape(maps, r, episodes), axis=1).reshape(-1)
+    return x, y, gy
 
 
 def default_suites(names: Sequence[str], n_maps: int = 20, take: int | None = None) -> dict[str, list[GridMap]]:

@@ -15,6 +15,7 @@ from activeslam.agents.trainer import TrainConfig, Trainer
 from activeslam.policies.heuristic import reactive_action
 from activeslam.runs.config import SCALED, STEP_INFO, ConfigError, ExperimentConfig, load_config
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
+from activeslam.task.pool import MapPoolEnv
 from activeslam.world.env import EnvParams
 
 
@@ -29,14 +30,17 @@ def build_envs(config: ExperimentConfig) -> tuple[ActiveSLAMEnv, Any, ActiveSLAM
     static, values = cfg.env_settings()
     static = {k: v for k, v in static.items() if k != "coverage"}
     grid = cfg.grid()
+    # With --train-maps, training runs on a pool of procedural maps, a new one per episode.
+    train_on = cfg.train_grids() if cfg.train_maps is not None else grid
+    wrap = MapPoolEnv if cfg.train_maps is not None else (lambda e: e)
     try:
         if cfg.reward == "aug":  # R_aug (Eq. 12) is the SLAM env's own reward; R_F is logged beside it
-            env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": True}), reward="aug",
-                                criterion=cfg.criterion)
-            params = env.make_params(grid, **{"eta": cfg.eta, **values})
+            env = wrap(ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": True}), reward="aug",
+                                     criterion=cfg.criterion))
+            params = env.make_params(train_on, **{"eta": cfg.eta, **values})
         else:  # R_F; with --log-uncertainty the filter runs alongside to record its uncertainty
-            env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": cfg.log_uncertainty}))
-            params = env.make_params(grid, **values)
+            env = wrap(ActiveSLAMEnv(TaskConfig(**{**static, "coverage": False, "slam": cfg.log_uncertainty})))
+            params = env.make_params(train_on, **values)
         eval_env = ActiveSLAMEnv(TaskConfig(**{**static, "coverage": True}))
         eval_params = eval_env.make_params(grid, **values)
     except (TypeError, ValueError) as err:

@@ -25,6 +25,8 @@ from activeslam.world.io import load_map
 AGENT_NAMES = ("qlearning",) + DEEP_AGENTS
 CRITERIA = tuple(CRITERION_TABLE)
 PRESETS = ("paper", "scaled")
+TRAIN_MAP_KINDS = ("maze", "rooms", "mixed")
+TRAIN_MAP_SIZE = (10.0, 10.0)  # metres: the procedural training maps are env1's size
 INITS = ("heuristic", "random")
 LOSSES = ("mse", "huber")
 
@@ -78,6 +80,10 @@ class ExperimentConfig:
     """Darkness above which an image map's pixel is occupied (default 0.5)."""
     start_pose: tuple[float, float, float] | None = None
     """(x m, y m, theta rad) replacing the map's own start (validated: free, 0.2 m from walls)."""
+    train_maps: str | None = None
+    """``KIND:N``: train on a pool of N procedural maps (KIND ``maze``, ``rooms`` or ``mixed``,
+    seeds 0..N-1 of the training range, 10 x 10 m), a new one per episode (``MapPoolEnv``);
+    ``map`` is then the map of the greedy evaluations during training."""
     overrides: dict = dataclasses.field(default_factory=dict)
     """``{"SCOPE.FIELD": value}`` from ``--set`` (:func:`parse_overrides`): ``env.`` world and
     reward constants, ``filter.`` the particle filter's constants, ``config.`` the task's
@@ -146,6 +152,8 @@ class ExperimentConfig:
             raise ConfigError(f"--threshold must be in [0, 1), got {self.threshold}")
         if self.start_pose is not None and (len(self.start_pose) != 3 or not all(map(math.isfinite, self.start_pose))):
             raise ConfigError(f"--start-pose needs three finite numbers x,y,theta, got {self.start_pose}")
+        if self.train_maps is not None:
+            self.train_pool_spec()
         try:
             self.grid()
         except Exception as err:  # noqa: BLE001 - any failure to load is a bad --map
@@ -158,6 +166,23 @@ class ExperimentConfig:
         ``resolution``, ``threshold`` and ``start_pose`` applied)."""
         options = {} if self.threshold is None else {"threshold": self.threshold}
         return load_map(self.map, start_pose=self.start_pose, resolution=self.resolution, **options)
+
+    def train_pool_spec(self) -> tuple[str, int]:
+        """(kind, n) of ``train_maps`` (raises :class:`ConfigError`, one line)."""
+        kind, _, n = (self.train_maps or "").partition(":")
+        if kind not in TRAIN_MAP_KINDS or not n.isdigit() or int(n) < 1:
+            raise ConfigError(f"--train-maps must be KIND:N with KIND one of {', '.join(TRAIN_MAP_KINDS)} and N >= 1, "
+                              f"got {self.train_maps!r}")
+        return kind, int(n)
+
+    def train_grids(self) -> list:
+        """The pool of procedural training maps of ``train_maps`` (``mixed``: mazes at even
+        seeds, rooms at odd ones)."""
+        from activeslam.world.suites import training_map
+
+        kind, n = self.train_pool_spec()
+        kinds = {"maze": ["maze"], "rooms": ["rooms"], "mixed": ["maze", "rooms"]}[kind]
+        return [training_map(kinds[i % len(kinds)], i, size_m=TRAIN_MAP_SIZE) for i in range(n)]
 
     def _validate_init_from(self) -> None:
         src = self.init_from

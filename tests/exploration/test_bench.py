@@ -3,6 +3,7 @@ and ``python -m experiments.evaluate --policies`` beside the trained agents' pro
 
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -80,3 +81,25 @@ def test_evaluate_runs_policies_without_a_workdir_and_refuses_an_unknown_one(tmp
     assert "unknown astar" in capsys.readouterr().err and not bad.exists()
     assert evaluate_cli.main(["--maps", "env2", "--out", str(bad)]) == 2
     assert not bad.exists()
+
+
+def test_a_trained_workdirs_runs_drive_the_same_episodes_as_a_policy_of_each_run(tmp_path):
+    from activeslam.policies.base import ExplorationPolicy
+    from activeslam.runs.checkpoints import load_policy
+    from activeslam.runs.config import ExperimentConfig
+    from activeslam.runs.experiment import run_experiment
+
+    work = tmp_path / "q"
+    run_experiment(ExperimentConfig(agent="qlearning", map="env1", episodes=8, seeds=2, chunk_steps=64, eval_episodes=1,
+                                    eval_every=0), str(work), progress=False, print_fn=lambda s: None)
+    trained = load_policy(str(work))
+    grids = [load_map("env2")]
+    rec = bench.explore_agent(trained, grids, episodes=1, seed=5, budgets=[25])
+    np.testing.assert_array_equal(rec["run"], [0, 1])
+    np.testing.assert_array_equal(rec["map"], [0, 0])
+    for r in range(2):
+        state = jax.tree.map(lambda x: x[r], trained.states)
+        policy = ExplorationPolicy(f"run{r}", lambda: (), lambda m, o, f, k, s=state: (
+            trained.agent.greedy_action(s, o[None])[0].astype(jnp.int32), m), False, "one run")
+        alone = bench.explore(policy, grids, episodes=1, seed=5, budgets=[25])
+        np.testing.assert_array_equal(alone["pose"][0], rec["pose"][r])  # same keys, same agent: same episode
