@@ -99,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/EXPLORATION.md instead")
+    parser.add_argument("--from-json", default=None, metavar="PATH",
+                        help="run nothing: render the tables and the figure again from the results JSON of an earlier "
+                        "run (its command is the one stated)")
     args = parser.parse_args(argv)
     policies = [p for p in args.policies.split(",") if p]
     suites = [s for s in args.suites.split(",") if s]
@@ -125,9 +128,18 @@ def main(argv: list[str] | None = None) -> int:
             check_workdir(path)
     except EvaluationError as err:
         parser.error(str(err))
-    maps = default_suites(suites, args.n_maps, args.take)
-    results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True),
-                        agents=agents)
+    command = "python -m experiments.explore_bench " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.from_json:
+        from activeslam.exploration.bench import add_agent_comparisons
+
+        results = json.loads(pathlib.Path(args.from_json).read_text())
+        add_agent_comparisons(results, results["config"]["seed"])
+        command = results["config"].get("command", command)
+    else:
+        maps = default_suites(suites, args.n_maps, args.take)
+        results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True),
+                            agents=agents)
+        results["config"]["command"] = command.strip()
     path = DOC if args.docs else pathlib.Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure = path.parent / ("figures" if args.docs else "") / "exploration_coverage.png"
@@ -135,7 +147,6 @@ def main(argv: list[str] | None = None) -> int:
     coverage_figure(results, str(figure))
     raw = path.with_suffix(".json") if not args.docs else path.parent / "figures" / "exploration.json"
     raw.write_text(json.dumps(results, default=lambda x: None if x != x else x))
-    command = "python -m experiments.explore_bench " + " ".join(argv if argv is not None else sys.argv[1:])
     wall = sum(p["wall_s"] for e in results["suites"].values() for p in e["policies"].values())
     text = "\n".join([f"Command: `{command.strip()}`; machine: {results['machine']}; {wall:.0f} s of rollouts "
                       "(compile included).", "", markdown(results),

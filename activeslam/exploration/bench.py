@@ -197,7 +197,39 @@ def benchmark(policies: Sequence[str | ExplorationPolicy], suites: dict[str, Seq
                     diffs[k] = {"diff": d, "lo": lo, "hi": hi, "better": metrics.verdict(lo, hi, better)}
                 entry["policies"][name]["vs_reference"] = diffs
         results["suites"][suite] = entry
+    add_agent_comparisons(results, seed)
     return results
+
+
+def add_agent_comparisons(results: dict, seed: int = 0) -> None:
+    """For every pair of the trained agents, the later-listed B against the earlier A, the
+    paired difference B - A of every metric per suite (by map episode, each agent averaged
+    over its runs first; bootstrap by map, then episode), under ``suite["agent_pairs"]``
+    (list the baseline agent first: ``env1``, then ``procedural``)."""
+    labels = list(results["config"].get("agents") or {})
+    episodes = results["config"]["episodes"]
+    for entry in results["suites"].values():
+        pairs = {}
+        for i, a in enumerate(labels):
+            for b in labels[i + 1:]:
+                pa, pb = entry["policies"][b], entry["policies"][a]
+                diffs = {}
+                for k in METRICS:
+                    x, y, g = _paired_runs(pa["episodes"][k], pb["episodes"][k], len(entry["maps"]), episodes)
+                    d, lo, hi = metrics.diff_ci(x, y, seed=seed, groups=g)
+                    better = -1 if k in LOWER_IS_BETTER else +1
+                    diffs[k] = {"diff": d, "lo": lo, "hi": hi, "better": metrics.verdict(lo, hi, better)}
+                pairs[f"{b} − {a}"] = diffs
+        entry["agent_pairs"] = pairs
+
+
+def _paired_runs(x, y, n_maps: int, episodes: int):
+    """Two trained agents' episodes (map-major, then run, then episode) averaged over their
+    runs: one value per map episode each, with the map of each."""
+    with np.errstate(all="ignore"):
+        xm = np.nanmean(np.asarray(x, np.float64).reshape(n_maps, -1, episodes), axis=1).reshape(-1)
+        ym = np.nanmean(np.asarray(y, np.float64).reshape(n_maps, -1, episodes), axis=1).reshape(-1)
+    return xm, ym, np.repeat(np.arange(n_maps), episodes)
 
 
 def _paired(x, gx, y, gy):
@@ -268,6 +300,24 @@ def markdown(results: dict) -> str:
                         cells.append(f"{d['diff']:+.{DIGITS[k]}f} [{d['lo']:+.{DIGITS[k]}f}, {d['hi']:+.{DIGITS[k]}f}] "
                                      f"{d['better']}")
                 lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            lines.append("")
+        pairs = entry.get("agent_pairs") or {}
+        if pairs:
+            keys = ("success", "decisions_to_95", "coverage_auc", "collision", "ate")
+            lines.append("Trained agents against each other (the later-listed minus the earlier, paired by map "
+                         "episode, each averaged over its runs; \"held\": the later-listed is better with the "
+                         "interval excluding zero):")
+            lines.append("")
+            lines.append("| pair | " + " | ".join(LABELS[k] for k in keys) + " |")
+            lines.append("|---" * (len(keys) + 1) + "|")
+            for pair, diffs in pairs.items():
+                cells = []
+                for k in keys:
+                    d = diffs[k]
+                    cells.append("–" if d["diff"] is None or not np.isfinite(d["diff"]) else
+                                 f"{d['diff']:+.{DIGITS[k]}f} [{d['lo']:+.{DIGITS[k]}f}, {d['hi']:+.{DIGITS[k]}f}] "
+                                 f"{d['better']}")
+                lines.append(f"| {pair} | " + " | ".join(cells) + " |")
             lines.append("")
     return "\n".join(lines)
 
