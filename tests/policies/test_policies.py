@@ -25,6 +25,7 @@ from activeslam.uncertainty import d_optimality
 from activeslam.world.io import load_map
 
 N_ENVS = 3
+compiles: dict[str, int] = {}  # name -> compiled programs of its jitted, vmapped act (see `acted`)
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +65,18 @@ def acted(env1):
     vmapped decision at the 3 resets (computed once per policy)."""
     _, _, obs, filt = env1
     cache = {}
+    compiles.clear()
 
     def get(name):
         if name not in cache:
             p = make_policy(name)
             states = batched_init(p)
             keys = jax.random.split(jax.random.key(1), N_ENVS)
-            actions, new_states = jax.jit(jax.vmap(p.act))(states, obs, filt, keys)
+            fn = jax.jit(jax.vmap(p.act))
+            actions, new_states = fn(states, obs, filt, keys)
+            # A second decision from the memory the first left: same shapes, no new compile.
+            fn(new_states, obs, filt, jax.random.split(jax.random.key(2), N_ENVS))
+            compiles[name] = fn._cache_size()
             cache[name] = (p, states, keys, actions, new_states)
         return cache[name]
 
@@ -344,3 +350,9 @@ def test_the_frontier_planner_explores_env1_without_collision():
 def test_the_toed_planner_explores_env1_without_collision():
     alive, rec = explore("toed")
     check_exploration(alive, rec)
+
+
+@pytest.mark.parametrize("name", POLICY_NAMES)
+def test_every_policy_compiles_once_under_vmap(acted, name):
+    acted(name)
+    assert compiles[name] == 1
