@@ -93,6 +93,7 @@ from activeslam.slam.filter import pose_mean_and_covariance
 from activeslam.slam.grid import occupied_cells
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
 from activeslam.uncertainty import CRITERION_KEYS
+from activeslam.world.coverage import unpack_cells
 from activeslam.world.io import load_map
 from activeslam.world.maps import GridMap
 
@@ -743,7 +744,7 @@ def record_rollout(env: Any, greedy_action: Callable, agent_state: Any, key: jax
         best = jnp.argmax(state.slam.log_weights)
         counts = state.slam.counts[best]
         return dict(occupied=occupied_cells(counts, params.filter.occ_threshold), known=counts[..., 1] > 0,
-                    swept=state.swept)
+                    swept=unpack_cells(state.swept, params.map.reachable.shape[-1]))
 
     n = state.slam.particles.shape[0]
     mu, sigma = pose_mean_and_covariance(state.slam.particles, jnp.full((n,), 1.0 / n))

@@ -31,6 +31,7 @@ def env_section(rows: list[dict], machine: str, command: str) -> str:
             f"{r['steps_per_s']:,.0f} | {r['steps_per_s'] / numpy_rate:,.1f} |"
         )
     best = max(r["steps_per_s"] for r in rows if r["impl"] == "jax" and not r["coverage"])
+    on = [r["steps_per_s"] for r in rows if r["impl"] == "jax" and r["coverage"] and r["n_envs"] == 4096]
     return "\n".join(
         [
             "## World (env)",
@@ -41,13 +42,14 @@ def env_section(rows: list[dict], machine: str, command: str) -> str:
             "",
             "One env-step = one decision of one environment: 1 s of unicycle motion checked at 10",
             "substeps for collision, a 100-beam lidar scan (noise, rounding, clipping), noisy",
-            "odometry, the R_F reward and the auto-reset; with coverage on, also the visibility-fan",
-            "update of the swept cells. Random actions; the NumPy world does the same on one",
+            "odometry, the R_F reward and the auto-reset; with coverage on, also the tiled visibility-fan",
+            "update of the swept cells (docs/WORLD.md). Random actions; the NumPy world does the same on one",
             "environment (exact cell-by-cell ray marching).",
             "",
             *lines,
             "",
             f"Best world-only rate: {best:,.0f} env-steps/s.",
+            *([f"With coverage on at N = 4,096: {on[0]:,.0f} env-steps/s."] if on else []),
         ]
     )
 

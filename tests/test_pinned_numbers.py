@@ -1,8 +1,16 @@
 """A short training run's numbers, recorded before the package was re-layered: the same
-seeds give the same episodes, evaluations and updates (on one machine; the update losses to
-1e-4, since XLA's CPU numerics may differ between CPU models). The augmented run's R_aug
-numbers were recorded again when the filter took gmapping's update schedule (its Σ changed;
-its R_F episodes did not)."""
+seeds give the same episodes, evaluations and updates. The augmented run's R_aug numbers
+were recorded again when the filter took gmapping's update schedule (its Σ changed; its R_F
+episodes did not).
+
+XLA's CPU numerics differ between CPU models (another vector width, another summation
+order), and learning amplifies the last bit: on two AMD EPYC machines of this project the
+training episodes, the first update's loss and every episode before it agree, while after
+500 and 1,000 updates the loss differs by 0.8 and 2.8 %, the mean Q by 0.1 and 0.5 %, the
+next episodes' return by tens of points, and a 500-step greedy R_aug return (a sum of
+tanh(eta / D-opt) terms) by 0.3 %. So what comes
+before the learning is pinned exactly (or to 1e-4 for a loss), what comes after it to the
+stated tolerances, and an episode return after 500 updates not at all."""
 
 from __future__ import annotations
 
@@ -41,7 +49,10 @@ def test_a_short_augmented_run_gives_the_recorded_numbers(tmp_path):
     s = run_experiment(ExperimentConfig(agent="dqn", map="env2", reward="aug", episodes=3, seeds=1, chunk_steps=300,
                                         eval_episodes=1, checkpoint_every=100), str(tmp_path), progress=False,
                        print_fn=lambda s: None)
-    assert [{k: r[k] for k in ("success_rate", "return", "steps", "env_steps")} for r in s["runs"]] == AUG_RUNS
+    assert [{k: r[k] for k in ("success_rate", "steps", "env_steps")} for r in s["runs"]] == [
+        {k: r[k] for k in ("success_rate", "steps", "env_steps")} for r in AUG_RUNS]
+    # The greedy R_aug return after learning: to 1 % (see the module docstring).
+    np.testing.assert_allclose([r["return"] for r in s["runs"]], [r["return"] for r in AUG_RUNS], rtol=1e-2)
     rows = _csv(os.path.join(tmp_path, "episodes.csv"))
     got = [[float(r["return"]), float(r["learn_return"]), int(r["length"])] for r in rows]
     want = [[float(a), float(b), int(c)] for a, b, c in AUG_EPISODES]
@@ -55,9 +66,12 @@ def test_the_first_updates_give_the_recorded_losses(tmp_path):
                    stop_after_chunks=4)
     rows = _csv(os.path.join(tmp_path, "chunks.csv"))
     assert [int(r["updates"]) for r in rows] == [int(c[0]) for c in LEARN_CHUNKS]
-    for r, c in zip(rows, LEARN_CHUNKS):
+    for i, (r, c) in enumerate(zip(rows, LEARN_CHUNKS)):
+        learned = int(c[0]) > 1  # after 500 updates: the loss to 5 %, Q to 2 %, the return not compared
         for key, want in zip(("loss", "q", "mean_return"), c[1:]):
             if want == "":
                 assert r[key] == ""
-            else:
-                assert float(r[key]) == pytest.approx(float(want), rel=1e-4)
+            elif not learned:
+                assert float(r[key]) == pytest.approx(float(want), rel=1e-4), (i, key)
+            elif key != "mean_return":
+                assert float(r[key]) == pytest.approx(float(want), rel=5e-2 if key == "loss" else 2e-2), (i, key)

@@ -36,12 +36,18 @@ import jax.numpy as jnp
 from flax import struct
 
 from activeslam.se2 import compose, relative_motion, wrap_angle
-from activeslam.world.coverage import coverage_fraction, scan_fan
+from activeslam.world.coverage import coverage_fraction, sweep_scan
 from activeslam.world.io import load_map
-from activeslam.world.maps import GridMap, MapData, to_map_data
+from activeslam.world.maps import GridMap, MapData, packed_width, to_map_data
 from activeslam.world.raycast import DEFAULT_ITERS, LONG_ITERS, cast_scan, obstacle_distance
 from activeslam.world.robot import PAPER_ACTIONS, integrate_action, path_collision
 from activeslam.world.sensors import beam_angles, lidar_reading, noisy_odometry
+
+
+def _no_cells(map_data: MapData) -> jnp.ndarray:
+    """uint8[H, packed_width(W)]: no cell swept."""
+    h, w = map_data.reachable.shape
+    return jnp.zeros((h, packed_width(w)), jnp.uint8)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,7 +92,8 @@ class EnvParams:
     map: MapData
     # f32[n_beams] noise-free ranges at the map's start pose (cached: a reset costs no cast).
     start_ranges: jnp.ndarray
-    # bool[H, W] cells swept by the start scan (bool[1, 1] when coverage is off).
+    # uint8[H, packed_width(W)] cells swept by the start scan, packed (coverage.pack_cells;
+    # uint8[1, 1] when coverage is off).
     start_swept: jnp.ndarray
     # f32[H, W] log-weights of random start cells (f32[1, 1] unless random_start).
     start_logits: jnp.ndarray
@@ -114,7 +121,9 @@ class EnvState:
       pose: f32[3] true pose (x, y, theta).
       odom_pose: f32[3] dead-reckoned pose from the noisy odometry.
       time: i32[] decisions taken this episode.
-      swept: bool[H, W] cells seen this episode (bool[1, 1] when coverage is off).
+      swept: uint8[H, packed_width(W)] cells seen this episode, eight to a byte
+        (:func:`~activeslam.world.coverage.unpack_cells` widens them; uint8[1, 1] when
+        coverage is off).
       coverage: f32[] fraction of reachable free cells swept.
     """
 
@@ -215,9 +224,9 @@ class WorldEnv:
         iters = max(cfg.ray_iters, LONG_ITERS)
         ranges = cast_scan(map_data, map_data.start_pose, self._beam_cos, self._beam_sin, params.lidar_max_range, iters)
         if cfg.coverage:
-            swept = scan_fan(map_data, map_data.start_pose, ranges, cfg.fov)
+            swept = sweep_scan(map_data, _no_cells(map_data), map_data.start_pose, ranges, cfg.fov)
         else:
-            swept = jnp.zeros((1, 1), bool)
+            swept = jnp.zeros((1, 1), jnp.uint8)
         if cfg.random_start:
             h, w = map_data.reachable.shape
             ii, jj = jnp.meshgrid(jnp.arange(h), jnp.arange(w), indexing="ij")
@@ -244,7 +253,7 @@ class WorldEnv:
             theta = jax.random.uniform(k_head, (), minval=-jnp.pi, maxval=jnp.pi)
             pose = jnp.concatenate([xy, theta[None]])
             true_ranges = cast_scan(m, pose, self._beam_cos, self._beam_sin, params.lidar_max_range, cfg.ray_iters)
-            swept = scan_fan(m, pose, true_ranges, cfg.fov) if cfg.coverage else jnp.zeros((1, 1), bool)
+            swept = sweep_scan(m, _no_cells(m), pose, true_ranges, cfg.fov) if cfg.coverage else jnp.zeros((1, 1), jnp.uint8)
         else:
             pose = m.start_pose
             true_ranges = params.start_ranges
@@ -278,7 +287,7 @@ class WorldEnv:
         odom_pose = compose(state.odom_pose, odom_delta)
 
         if cfg.coverage:
-            swept = state.swept | scan_fan(params.map, pose, true_ranges, cfg.fov)
+            swept = sweep_scan(params.map, state.swept, pose, true_ranges, cfg.fov)
             coverage = coverage_fraction(params.map, swept)
         else:
             swept, coverage = state.swept, state.coverage

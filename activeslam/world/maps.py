@@ -255,6 +255,21 @@ def bilinear(field: np.ndarray, origin, resolution: float, x: float, y: float) -
     )
 
 
+def packed_width(width: int) -> int:
+    """Bytes per row of a grid of ``width`` cells packed eight to a byte, rounded up to
+    whole 32-bit words (a population count over words is several times faster on XLA:CPU
+    than over bytes); the bytes past the last cell are zero."""
+    return 4 * -(-width // 32)
+
+
+def pack_rows(cells: np.ndarray) -> np.ndarray:
+    """uint8[..., H, packed_width(W)]: bool[..., H, W] eight cells to a byte, bit b of byte j
+    the cell of column 8 j + b (NumPy; ``activeslam.world.coverage.pack_cells`` on the device)."""
+    bits = np.packbits(cells, axis=-1, bitorder="little")
+    pad = packed_width(cells.shape[-1]) - bits.shape[-1]
+    return np.pad(bits, [(0, 0)] * (bits.ndim - 1) + [(0, pad)])
+
+
 @struct.dataclass
 class MapData:
     """A map on the device: what the jitted world needs, as a pytree of arrays.
@@ -269,6 +284,8 @@ class MapData:
       run_table: f32[4, H+2, W+2] free-run lengths along +x, -x, +y, -y (same layout).
       vertex_dist: f32[H+1, W+1] exact obstacle distance at cell corners (m).
       reachable: bool[H, W] free cells connected to the start (coverage denominator).
+      reachable_bits: uint8[H, packed_width(W)] the same, eight cells to a byte (bit b of
+        byte j is column 8 j + b, :func:`pack_rows`), the layout of the swept cells.
       n_reachable: f32[] number of reachable cells.
       resolution: f32[] metres per cell.
       origin: f32[2] world (x, y) of the lower-left corner of cell [0, 0].
@@ -280,6 +297,7 @@ class MapData:
     run_table: jnp.ndarray
     vertex_dist: jnp.ndarray
     reachable: jnp.ndarray
+    reachable_bits: jnp.ndarray
     n_reachable: jnp.ndarray
     resolution: jnp.ndarray
     origin: jnp.ndarray
@@ -315,6 +333,7 @@ def to_map_data(grid: GridMap, pad_to: tuple[int, int] | None = None) -> MapData
         run_table=jnp.asarray(free_runs(ray_table >= 0)),
         vertex_dist=jnp.asarray(vd),
         reachable=jnp.asarray(reach),
+        reachable_bits=jnp.asarray(pack_rows(reach)),
         n_reachable=jnp.asarray(float(reach.sum()), jnp.float32),
         resolution=jnp.asarray(grid.resolution, jnp.float32),
         origin=jnp.asarray(grid.origin, jnp.float32),

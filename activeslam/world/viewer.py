@@ -31,6 +31,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from activeslam.world.coverage import unpack_cells
 from activeslam.world.maps import GridMap, MapData, MapError
 from activeslam.world.sensors import beam_angles as lidar_beam_angles
 
@@ -76,14 +77,18 @@ def map_image(grid_or_map: GridMap | MapData, swept: np.ndarray | None = None) -
 
     Args:
       grid_or_map: the map.
-      swept: optional bool[H, W] covered cells (``EnvState.swept``), shaded green where free.
+      swept: optional bool[H, W] covered cells, or ``EnvState.swept`` (uint8, packed), shaded
+        green where free.
     """
     occ, reach, _, _ = _grid_arrays(grid_or_map)
     img = np.empty(occ.shape + (3,), np.float32)
     img[:] = UNREACHABLE_RGB
     img[reach] = FREE_RGB
     if swept is not None:
-        swept = np.asarray(swept, bool)
+        swept = np.asarray(swept)
+        if swept.dtype == np.uint8:  # EnvState.swept: packed eight cells to a byte
+            swept = unpack_cells(swept, occ.shape[1])
+        swept = swept.astype(bool)
         if swept.shape != occ.shape:
             raise ValueError(f"swept has shape {swept.shape}, the map {occ.shape}")
         img[swept & ~occ] = SWEPT_RGB
