@@ -239,28 +239,29 @@ def _cut_ranks(code: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     whether each tile is inside, and the number of cut tiles up to and including each, in
     row-major order over the whole array.
 
-    One product reads the classes once: with ``x = cut + 32 inside`` and the matrix
-    ``[upper-triangular ones | identity]``, its first half is the prefix of ``x`` along
-    each row (whose remainder mod 32 counts the cut tiles, at most 31 to a row) and its
-    second half ``x`` itself. Read by two consumers, the classification would be computed
-    for each (XLA:CPU fuses it into both), and ``jnp.cumsum`` over the flattened array is
+    One product reads the classes once: with ``x = cut + m inside`` (``m`` the least power
+    of two above the row's C tiles, at least 32) and the matrix ``[upper-triangular ones |
+    identity]``, its first half is the prefix of ``x`` along each row (whose remainder mod
+    ``m`` counts the cut tiles, at most C to a row) and its second half ``x`` itself. Read
+    by two consumers, the classification would be computed for each (XLA:CPU fuses it into both), and ``jnp.cumsum`` over the flattened array is
     several times slower (an associative scan over millions of elements). Rows then add up
     by a second triangular product and scans by a cumulative sum over B; every count stays
     an exact integer in f32 (below 2^24).
     """
     b, r, c = code.shape
-    if c >= 32:
-        raise ValueError(f"a tile row of {c} tiles does not fit the 5-bit count")
-    x = (code == _CUT).astype(jnp.float32) + 32 * (code == _INSIDE).astype(jnp.float32)
+    m = max(32, 1 << c.bit_length())  # > c: the cut count of a row never reaches it
+    if c * (m + 1) >= 1 << 24:
+        raise ValueError(f"a tile row of {c} tiles is too wide for exact f32 counts (at most 4,095 tiles)")
+    x = (code == _CUT).astype(jnp.float32) + m * (code == _INSIDE).astype(jnp.float32)
     both = jnp.concatenate([jnp.triu(jnp.ones((c, c), jnp.float32)), jnp.eye(c, dtype=jnp.float32)], axis=1)
     out = jnp.matmul(x, both, precision=_EXACT).astype(jnp.int32)  # [B, R, 2C]
-    within_row, x = out[..., :c] % 32, out[..., c:]
+    within_row, x = out[..., :c] % m, out[..., c:]
     row_total = within_row[..., -1].astype(jnp.float32)  # [B, R]
     rows_before = jnp.matmul(row_total, jnp.triu(jnp.ones((r, r), jnp.float32), 1), precision=_EXACT)
     rows_before = rows_before.astype(jnp.int32)  # [B, R], exclusive
     per_scan = rows_before[:, -1] + within_row[:, -1, -1]  # [B]
     scans_before = jnp.cumsum(per_scan) - per_scan
-    return x >= 32, within_row + rows_before[..., None] + scans_before[:, None, None]
+    return x >= m, within_row + rows_before[..., None] + scans_before[:, None, None]
 
 
 def _fan_bits_batched(map_data: MapData, map_batched, pose: jnp.ndarray, true_ranges: jnp.ndarray,

@@ -76,11 +76,14 @@ def _compare(md, poses, ranges, fov):
     return ref
 
 
-@pytest.mark.parametrize("name", ["env1", "env2", "env3", "maze"])
+@pytest.mark.parametrize("name", ["env1", "env2", "env3", "maze", "wide maze"])
 def test_tiled_fan_matches_the_dense_reference(name):
-    grid = generate_maze(4) if name == "maze" else builtin_map(name)
+    # The wide maze (30 x 12 m: 76 tiles to a row, more than a 5-bit count holds) has
+    # rows of more cut tiles than the small maps.
+    grids = {"maze": lambda: generate_maze(4), "wide maze": lambda: generate_maze(5, size_m=(30.0, 12.0))}
+    grid = grids[name]() if name in grids else builtin_map(name)
     md = to_map_data(grid)
-    poses = _poses(grid, 300, seed=len(name))
+    poses = _poses(grid, 120 if name == "wide maze" else 300, seed=len(name))
     ranges = _scans(md, poses, math.pi, 100, seed=1)
     ref = _compare(md, poses, ranges, math.pi)
     assert ref[: len(poses) // 3].sum((1, 2)).min() > 0  # a scan in the free space sees its own cell at least
