@@ -84,7 +84,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from activeslam.agents.rollout import fold_in_keys, greedy_rollout, policy_rollout
-from activeslam.policies.base import POLICY_NAMES, make_policy
+from activeslam.policies.base import make_policy, parse_policy_name
 from activeslam.runs.checkpoints import Policy, load_policy
 from activeslam.runs.config import has_checkpoint
 from activeslam.runs.machine import machine_info
@@ -311,9 +311,11 @@ def check_inputs(workdirs: Sequence[str], maps: Sequence[str], episodes: int,
     """Raise :class:`EvaluationError` (one line) before anything is computed or written."""
     if not workdirs and not policies:
         raise EvaluationError("--workdir: give at least one training workdir (or --policies)")
-    unknown = [p for p in policies if p not in POLICY_NAMES]
-    if unknown:
-        raise EvaluationError(f"--policies: unknown {', '.join(unknown)}; valid: {', '.join(POLICY_NAMES)}")
+    for p in policies:
+        try:
+            parse_policy_name(p)
+        except ValueError as err:
+            raise EvaluationError(f"--policies: {err}") from None
     if len(set(policies)) != len(policies):
         raise EvaluationError(f"--policies: {','.join(policies)} lists a policy twice")
     if not maps:

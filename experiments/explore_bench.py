@@ -39,7 +39,9 @@ with the same particle filter (5 particles, gmapping's update schedule) and the 
 evaluation: the robot starts at the map's own start pose, an episode ends at a collision or
 at its decision budget, and every policy sees the same noise streams on the same map
 (common random numbers). A policy sees what the robot sees (its lidar and its filter),
-never the ground truth.
+never the ground truth. Each episode runs alone, on its map padded with free, unreachable
+cells to one of a few size buckets shared by the suites (one program per policy and
+bucket; the padding changes no record).
 
 - **random**: uniformly random actions.
 - **heuristic**: the reactive lidar rule the deep agents are initialised with: forward while
@@ -49,8 +51,13 @@ never the ground truth.
   0.2 m, steps near walls cost more) becomes the target and is kept until it is explored,
   unreachable or timed out; a follower drives toward the path's waypoint 0.5 m ahead,
   checks the band a forward step sweeps and the creep of its turns against the lidar.
-- **toed**: the same machinery with candidates (frontier cells, and places at least 3 m
-  away that re-observe mapped structure) scored by utility
+  The planner plans (map, path costs, target, path) every 4th decision, and at once when
+  its target is explored (checked on the filter's cells around it at every decision),
+  reached or timed out, or the robot has left the stored path or come to its end; in
+  between the follower drives along the stored path (about a third of the decisions
+  plan).
+- **toed**: the same machinery, on the same schedule, with candidates (frontier cells, and
+  places at least 3 m away that re-observe mapped structure) scored by utility
   `IG − 0.03 log(D(Σ')/D(Σ)) − l / 10 m`: IG the frontier cells in a 4 × 4 m footprint, Σ'
   the filter's Σ composed by Eq. A14 with the motion noise of the path and blended toward
   a matched pose's covariance where the footprint holds mapped walls, l the path length.
@@ -81,12 +88,14 @@ the policy is better with the interval excluding zero ("not held": worse, exclud
 
 
 def main(argv: list[str] | None = None) -> int:
-    from activeslam.policies.base import POLICY_NAMES
+    from activeslam.policies.base import PLANNERS, POLICY_NAMES, parse_policy_name
     from activeslam.world.suites import SUITES
 
     parser = ArgumentParser(prog="python -m experiments.explore_bench", description=__doc__)
     parser.add_argument("--policies", default=",".join(POLICY_NAMES),
-                        help=f"comma-separated policies of {', '.join(POLICY_NAMES)} (default %(default)s)")
+                        help=f"comma-separated policies of {', '.join(POLICY_NAMES)}; {' or '.join(PLANNERS)}@K plans "
+                        "every K decisions (default every 4th, and at once when its target may be lost), and beside "
+                        "its default it adds the paired difference between the two (default %(default)s)")
     parser.add_argument("--suites", default=",".join(SUITES),
                         help=f"comma-separated suites of {', '.join(SUITES)} (default %(default)s)")
     parser.add_argument("--workdir", default="", help="trained agents to add, comma-separated training workdirs, "
@@ -96,23 +105,42 @@ def main(argv: list[str] | None = None) -> int:
                         help="run only the first N maps of each procedural suite (its smallest; default all)")
     parser.add_argument("--episodes", type=int, default=2, help="episodes per map and policy (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    parser.add_argument("--buckets", type=int, default=None,
+                        help="size buckets the maps of all suites are padded to (one compiled program per policy "
+                        "and bucket; default 4)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/EXPLORATION.md instead")
+    parser.add_argument("--section", default="exploration",
+                        help="the marked section of the Markdown file the tables replace (letters, digits and '-'; "
+                        "default %(default)s); its figure is SECTION_coverage.png and, with --docs, its raw results "
+                        "SECTION.json, both in docs/figures")
     parser.add_argument("--from-json", default=None, metavar="PATH",
                         help="run nothing: render the tables and the figure again from the results JSON of an earlier "
                         "run (its command is the one stated)")
     args = parser.parse_args(argv)
     policies = [p for p in args.policies.split(",") if p]
     suites = [s for s in args.suites.split(",") if s]
-    bad = [p for p in policies if p not in POLICY_NAMES] + [s for s in suites if s not in SUITES]
-    if bad or not policies or not suites:
-        parser.error(f"unknown or no policies/suites {bad}: policies are {', '.join(POLICY_NAMES)}; suites "
-                     f"{', '.join(SUITES)}")
-    if args.n_maps < 1 or args.episodes < 1 or (args.take is not None and args.take < 1):
-        parser.error("--n-maps, --episodes and --take must be >= 1")
+    if not re.fullmatch(r"[a-z0-9][a-z0-9-]*", args.section):
+        parser.error(f"--section {args.section!r}: use lower-case letters, digits and '-'")
 
-    from activeslam.exploration.bench import benchmark, coverage_figure, default_suites, markdown
+    def known(name):
+        try:
+            return bool(parse_policy_name(name))
+        except ValueError:
+            return False
+
+    bad = [p for p in policies if not known(p)] + [s for s in suites if s not in SUITES]
+    if bad or not policies or not suites:
+        parser.error(f"unknown or no policies/suites {bad}: policies are {', '.join(POLICY_NAMES)} (and "
+                     f"{' / '.join(PLANNERS)}@K); suites {', '.join(SUITES)}")
+    if len(set(policies)) != len(policies):
+        parser.error(f"--policies {args.policies} lists a policy twice")
+    if args.n_maps < 1 or args.episodes < 1 or (args.take is not None and args.take < 1) or (
+            args.buckets is not None and args.buckets < 1):
+        parser.error("--n-maps, --episodes, --take and --buckets must be >= 1")
+
+    from activeslam.exploration.bench import DEFAULT_BUCKETS, benchmark, coverage_figure, default_suites, markdown
 
     agents = {}
     for item in [w for w in args.workdir.split(",") if w]:
@@ -138,24 +166,30 @@ def main(argv: list[str] | None = None) -> int:
     else:
         maps = default_suites(suites, args.n_maps, args.take)
         results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True),
-                            agents=agents)
+                            agents=agents, buckets=args.buckets or DEFAULT_BUCKETS)
         results["config"]["command"] = command.strip()
     path = DOC if args.docs else pathlib.Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure = path.parent / ("figures" if args.docs else "") / "exploration_coverage.png"
+    figure = path.parent / ("figures" if args.docs else "") / f"{args.section}_coverage.png"
     figure.parent.mkdir(parents=True, exist_ok=True)
     coverage_figure(results, str(figure))
-    raw = path.with_suffix(".json") if not args.docs else path.parent / "figures" / "exploration.json"
+    if args.docs:
+        raw = path.parent / "figures" / f"{args.section}.json"
+    else:
+        raw = path.with_suffix(".json") if args.section == "exploration" else path.with_name(f"{path.stem}.{args.section}.json")
     raw.write_text(json.dumps(results, default=lambda x: None if x != x else x))
     wall = sum(p["wall_s"] for e in results["suites"].values() for p in e["policies"].values())
+    compiling = sum(p.get("compile_s", 0.0) for e in results["suites"].values() for p in e["policies"].values())
     text = "\n".join([f"Command: `{command.strip()}`; machine: {results['machine']}; {wall:.0f} s of rollouts "
-                      "(compile included).", "", markdown(results),
+                      f"({compiling:.0f} s of it compiling).", "", markdown(results),
                       f"![coverage]({figure.relative_to(path.parent).as_posix()})"])
     if not path.exists() or not path.read_text().startswith(HEADER):
+        # A new file, or one whose prose before the first section has changed: the header
+        # is written anew, and every section and the text after it kept.
         old = path.read_text() if path.exists() else ""
-        section = re.search(r"<!-- exploration:start -->.*?<!-- exploration:end -->", old, flags=re.S)
-        path.write_text(HEADER + ("\n" + section.group(0) + "\n" if section else ""))
-    write_section("exploration", text, path)
+        first = re.search(r"<!-- [a-z0-9-]+:start -->", old)
+        path.write_text(HEADER + ("\n" + old[first.start():] if first else ""))
+    write_section(args.section, text, path)
     print(f"wrote {path}, {figure} and {raw}")
     return 0
 

@@ -19,6 +19,7 @@ from PIL import Image
 
 from activeslam.slam.carmen import write_carmen
 from experiments import evaluate as evaluate_cli
+from experiments import explore_bench as explore_bench_cli
 from experiments import slam_log as slam_log_cli
 from experiments import train as train_cli
 
@@ -141,5 +142,25 @@ def test_evaluate_refuses_bad_workdirs_maps_and_flags_writing_nothing(argv, word
         argv += ["--workdir", str(tmp_path / "run")]
     before = snapshot(tmp_path)
     line = one_error_line(capsys, exit_code(evaluate_cli.main, argv + ["--out", str(tmp_path / "out" / "r.json")]))
+    assert words in line
+    assert snapshot(tmp_path) == before and not (tmp_path / "out").exists()
+
+
+EXPLORE_BENCH = [
+    (["--policies", "toed@0"], "toed@0"),
+    (["--policies", "heuristic@2"], "heuristic@2"),
+    (["--policies", "frontier,frontier"], "twice"),
+    (["--suites", "caves"], "caves"),
+    (["--buckets", "0"], "--buckets"),
+    (["--take", "0"], "--take"),
+]
+
+
+@pytest.mark.parametrize("argv, words", EXPLORE_BENCH, ids=[" ".join(a) for a, _ in EXPLORE_BENCH])
+def test_explore_bench_refuses_bad_policies_suites_and_flags_writing_nothing(argv, words, tmp_path, capsys,
+                                                                           monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    line = one_error_line(capsys, exit_code(explore_bench_cli.main, argv + ["--out", str(tmp_path / "out" / "E.md")]))
     assert words in line
     assert snapshot(tmp_path) == before and not (tmp_path / "out").exists()

@@ -10,6 +10,7 @@ depend on ``chunk_steps``.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable
 
 import jax
@@ -134,6 +135,9 @@ def policy_rollout(
     ``batched_params`` every leaf of ``params`` has a leading [N] axis (episode ``i`` runs
     with its own params, e.g. its own map: ``stack_maps``). ``init_memory`` (leaves [N, ...]),
     when given, replaces ``init()`` as the episodes' first memory (e.g. which trained run drives).
+    With a single episode (N = 1) the policy acts without ``vmap``: a ``lax.cond`` in it then
+    runs only the branch taken (under ``vmap`` a batched predicate runs both), and a
+    ``lax.while_loop`` only the iterations this episode needs (the env steps as a batch of one).
 
     Returns:
       ``(alive bool[N, max_steps], records)`` with record leaves [N, max_steps, ...].
@@ -153,12 +157,26 @@ def policy_rollout(
     if init_memory is not None:
         memory = init_memory
 
-    def env_step(key, obs, state, memory, prm):
-        action, memory = act(memory, obs.astype(jnp.float32), state, jax.random.fold_in(key, 1))
-        obs, state, reward, terminated, truncated, info = env.step(key, state, action, prm)
-        return obs, state, memory, terminated | truncated, record(action, reward, terminated, truncated, info, state, prm)
+    def policy_step(key, obs, state, memory):
+        return act(memory, obs.astype(jnp.float32), state, jax.random.fold_in(key, 1))
 
-    batched_step = jax.vmap(env_step, in_axes=(0, 0, 0, 0, p_axis))
+    def world_step(key, state, action, prm):
+        obs, state, reward, terminated, truncated, info = env.step(key, state, action, prm)
+        return obs, state, terminated | truncated, record(action, reward, terminated, truncated, info, state, prm)
+
+    batched_world = jax.vmap(world_step, in_axes=(0, 0, 0, p_axis))
+    if n == 1:
+        # The policy unbatched (its conds and loops are its own); the env as a batch of one.
+        def batched_policy(key, obs, state, memory):
+            first = functools.partial(jax.tree.map, lambda x: x[0])
+            return jax.tree.map(lambda x: x[None], policy_step(key[0], obs[0], first(state), first(memory)))
+    else:
+        batched_policy = jax.vmap(policy_step)
+
+    def batched_step(key, obs, state, memory, prm):
+        action, memory = batched_policy(key, obs, state, memory)
+        obs, state, done, rec = batched_world(key, state, action, prm)
+        return obs, state, memory, done, rec
 
     def one_step(carry, t):
         obs, state, memory, alive = carry

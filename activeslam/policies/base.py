@@ -11,7 +11,10 @@ A policy is two pure functions over one environment (vmap them for a batch):
   task runs without the filter) and a PRNG key. A policy never sees the ground truth.
 
 :func:`make_policy` builds one by name (:data:`POLICY_NAMES`): ``random``, ``heuristic``,
-``frontier`` and ``toed``; the last two need the filter (``needs_filter``).
+``frontier`` and ``toed``; the last two need the filter (``needs_filter``) and plan on a
+schedule (every 4th decision, and at once when the target may be lost): ``frontier@K`` and
+``toed@K`` plan every K decisions instead (``@1``: at every decision), a control for the
+schedule.
 """
 
 from __future__ import annotations
@@ -23,6 +26,23 @@ import jax
 import jax.numpy as jnp
 
 POLICY_NAMES = ("random", "heuristic", "frontier", "toed")
+#: The policies that plan on a schedule (``NAME@K``: every K decisions).
+PLANNERS = ("frontier", "toed")
+
+
+def parse_policy_name(name: str) -> tuple[str, int | None]:
+    """``(base, K)`` of a policy name: ``("toed", 1)`` for ``toed@1``, ``("heuristic", None)``
+    for ``heuristic``.
+
+    Raises:
+      ValueError: an unknown base, a schedule on a policy that does not plan, or a K that is
+        not a whole number >= 1 (one line, listing the valid names).
+    """
+    base, at, k = name.partition("@")
+    valid = f"valid: {', '.join(POLICY_NAMES)}, or {' / '.join(PLANNERS)}@K (plan every K >= 1 decisions)"
+    if base not in POLICY_NAMES or (at and (base not in PLANNERS or not k.isdigit() or int(k) < 1)):
+        raise ValueError(f"unknown policy {name!r}; {valid}")
+    return base, int(k) if at else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,7 +89,8 @@ def make_policy(name: str, resolution: float = 0.05, occ_threshold: float = 0.1,
     """The policy called ``name`` (one of :data:`POLICY_NAMES`).
 
     Args:
-      name: ``random``, ``heuristic``, ``frontier`` or ``toed``.
+      name: ``random``, ``heuristic``, ``frontier`` or ``toed``; ``frontier@K`` or ``toed@K``
+        plans every K decisions (its ``planning_config``'s ``replan_every``).
       resolution: the filter's cell size (m), for the planners.
       occ_threshold: the filter's fullness threshold, for the planners (a ``planning_config``
         given in ``kwargs`` brings its own).
@@ -77,16 +98,17 @@ def make_policy(name: str, resolution: float = 0.05, occ_threshold: float = 0.1,
     Raises:
       ValueError: an unknown name (one line, listing the valid ones).
     """
-    if name == "random":
+    base, every = parse_policy_name(name)
+    if base == "random":
         return random_policy(**kwargs)
-    if name == "heuristic":
+    if base == "heuristic":
         return heuristic_policy(**kwargs)
-    if name == "frontier":
-        from activeslam.policies.frontier import frontier_policy
+    from activeslam.policies.frontier import frontier_policy
+    from activeslam.policies.planning import PlanningConfig
+    from activeslam.policies.toed import toed_policy
 
-        return frontier_policy(resolution, occ_threshold, **kwargs)
-    if name == "toed":
-        from activeslam.policies.toed import toed_policy
-
-        return toed_policy(resolution, occ_threshold, **kwargs)
-    raise ValueError(f"unknown policy {name!r}; valid: {', '.join(POLICY_NAMES)}")
+    if every is not None:
+        cfg = kwargs.get("planning_config") or PlanningConfig(occ_threshold=occ_threshold)
+        kwargs = {**kwargs, "planning_config": dataclasses.replace(cfg, replan_every=every)}
+    build = frontier_policy if base == "frontier" else toed_policy
+    return dataclasses.replace(build(resolution, occ_threshold, **kwargs), name=name)

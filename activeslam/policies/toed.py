@@ -27,7 +27,11 @@ step near a wall counts more than its length):
 The candidate of greatest utility becomes the target; it is kept while it is reachable,
 not yet reached (path length > the rule's ``reach`` cells), still informative if it was chosen as a
 frontier, and its time (the frontier planner's :class:`~activeslam.policies.frontier.TargetRule`)
-is not up. The follower drives to it. The weights are stated in :class:`ToedWeights`.
+is not up. The follower drives to it. All this runs at a plan, on the frontier planner's
+schedule (:func:`~activeslam.policies.frontier.scheduled`: every ``replan_every``
+decisions, and at once when a frontier target is explored, the target is reached or timed
+out, or the robot leaves its stored path or comes to its end); in between the robot
+follows the stored path. The weights are stated in :class:`ToedWeights`.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ import jax.numpy as jnp
 
 from activeslam.policies import planning
 from activeslam.policies.base import ExplorationPolicy
-from activeslam.policies.frontier import TargetRule, init_target_state, keep_or_choose
+from activeslam.policies.frontier import TargetRule, init_target_state, keep_or_choose, scheduled
 from activeslam.se2 import compose_covariance, se2_adjoint
 from activeslam.slam.filter import normalised_weights, pose_mean_and_covariance
 from activeslam.uncertainty import EIGENVALUE_FLOOR, d_optimality
@@ -79,10 +83,16 @@ class ToedWeights:
     ogain: float = 3.0
 
 
+def _cumsum_rows(x: jnp.ndarray) -> jnp.ndarray:
+    """The cumulative sum down the rows, one vector add per row (on a CPU about twice as fast
+    as ``jnp.cumsum``'s associative scan; exact for counts below 2^24)."""
+    return jax.lax.scan(lambda total, row: (total + row, total + row), jnp.zeros(x.shape[1:], x.dtype), x)[1]
+
+
 def box_sum(x: jnp.ndarray, r: int) -> jnp.ndarray:
     """f32[h, w] the sum of ``x`` over the (2r+1)^2 square around each cell (zero outside)."""
     h, w = x.shape
-    c = jnp.pad(x.astype(jnp.float32), ((r + 1, r), (r + 1, r))).cumsum(0).cumsum(1)
+    c = _cumsum_rows(_cumsum_rows(jnp.pad(x.astype(jnp.float32), ((r + 1, r), (r + 1, r)))).T).T
     k = 2 * r + 1
     return c[k:k + h, k:k + w] - c[:h, k:k + w] - c[k:k + h, :w] + c[:h, :w]
 
@@ -145,9 +155,9 @@ def toed_policy(resolution: float = 0.05, occ_threshold: float = 0.1,
     rule = rule or TargetRule()
 
     def init():
-        return {**init_target_state(), "frontier": jnp.bool_(False)}
+        return {**init_target_state(cfg.path_cells), "frontier": jnp.bool_(False)}
 
-    def act(state, obs, filter_state, key):
+    def plan(state, filter_state):
         b = planning.belief(filter_state, resolution, cfg)
         shape = b.traversable.shape
         res = b.resolution
@@ -174,13 +184,10 @@ def toed_policy(resolution: float = 0.05, occ_threshold: float = 0.1,
         informative = ~state["frontier"] | frontier[t[0], t[1]]
         keep_ok = jnp.isfinite(from_robot[t[0], t[1]]) & ~reached & informative
         score = jnp.where(candidate, -utility, jnp.inf)
-        chosen, has = keep_or_choose(state, keep_ok, score,
-                                     from_robot, rule)
+        chosen, _ = keep_or_choose(state, keep_ok, score, from_robot, rule)
         kept = state["has"] & keep_ok & (chosen["target"] == t).all()
         is_frontier = jnp.where(kept, state["frontier"], frontier[chosen["target"][0], chosen["target"][1]])
-        cell, reachable = planning.waypoint(from_robot, chosen["target"], b.cell, cfg.window)
-        action, turn = planning.follow(b, cell, has & reachable, obs, cfg, state["turn"])
-        return action, {**chosen, "frontier": is_frontier, "turn": turn}
+        return {**chosen, "frontier": is_frontier}, from_robot, b.cell
 
-    return ExplorationPolicy("toed", init, act, True,
+    return ExplorationPolicy("toed", init, scheduled(plan, resolution, cfg, rule, lambda state: state["frontier"]), True,
                              "TOED: predicted D-opt after reaching a candidate, information gain, path cost")

@@ -1,5 +1,7 @@
 """The exploration benchmark's program: map accuracy, the episode records and their budgets,
-and ``python -m experiments.evaluate --policies`` beside the trained agents' protocol."""
+the size buckets (a map padded into a larger bucket records what it records alone), one
+episode alone against the same episode in a batch, and ``python -m experiments.evaluate
+--policies`` beside the trained agents' protocol."""
 
 import json
 
@@ -68,6 +70,96 @@ def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     np.testing.assert_array_equal(again["pose"], rec["pose"])
 
 
+def test_size_buckets_hold_every_map_and_pad_least():
+    shapes = [(100, 100), (110, 100), (300, 300), (310, 290)]
+    assert bench.size_buckets(shapes, n_buckets=1) == [(310, 300)]
+    assert bench.size_buckets(shapes, n_buckets=2) == [(110, 100), (310, 300)]
+    # As many buckets as maps: none padded (smallest area first).
+    assert bench.size_buckets(shapes, n_buckets=4) == [(100, 100), (110, 100), (310, 290), (300, 300)]
+    assert bench.size_buckets(shapes, n_buckets=9) == bench.size_buckets(shapes, n_buckets=4)
+    # The weights (budgets) weigh the padded cells: a heavy 200 x 200 map is not padded to
+    # 210 x 210 (the light 100 x 100 one is, instead); unweighted, it would be.
+    three = [(100, 100), (200, 200), (210, 210)]
+    assert bench.size_buckets(three, [1, 50, 1], n_buckets=2) == [(200, 200), (210, 210)]
+    assert bench.size_buckets(three, n_buckets=2) == [(100, 100), (210, 210)]
+    for n in range(1, 5):
+        buckets = bench.size_buckets(shapes, n_buckets=n)
+        assert len(buckets) <= n
+        for shape in shapes:
+            b = bench.bucket_of(shape, buckets)
+            assert b[0] >= shape[0] and b[1] >= shape[1]
+    assert bench.bucket_of((100, 100), [(310, 300), (110, 100)]) == (110, 100)  # the smallest that holds it
+    with pytest.raises(ValueError, match="no bucket"):
+        bench.bucket_of((400, 10), [(310, 300)])
+
+
+@pytest.mark.parametrize("name", ["heuristic", "frontier"])
+def test_a_map_padded_into_a_larger_bucket_records_what_it_records_alone(name):
+    grids = [load_map("env2"), load_map("env1")]
+    p = bench.make_policy(name)
+    shared = bench.explore(p, grids, episodes=2, seed=3, budgets=[40, 30], buckets=[grids[1].shape])
+    own = bench.explore(p, grids, episodes=2, seed=3, budgets=[40, 30], buckets=2)
+    alone = bench.explore(p, grids[:1], episodes=2, seed=3, budgets=[40])
+    np.testing.assert_array_equal(shared["padded"], [grids[1].shape] * 4)
+    np.testing.assert_array_equal(own["padded"], [grids[0].shape] * 2 + [grids[1].shape] * 2)
+    assert shared["alive"].shape == (4, 40) and alone["alive"].shape == (2, 40)
+    assert shared["alive"][:2].sum() == 80  # neither policy collides in 40 decisions here
+    for k in metrics.RECORD_KEYS + ("map_accuracy", "updated", "budget", "map"):
+        np.testing.assert_array_equal(shared[k], own[k], err_msg=k)  # same records, padded or not
+        if k != "map":
+            np.testing.assert_array_equal(shared[k][:2], alone[k], err_msg=k)  # same keys as the map alone
+    if name == "heuristic":  # a longer horizon (a program shared with larger budgets) changes nothing
+        longer = bench.explore(p, grids[:1], episodes=2, seed=3, budgets=[40], horizon=75)
+        for k in metrics.RECORD_KEYS:
+            np.testing.assert_array_equal(longer[k], alone[k], err_msg=k)
+    assert shared["compile_s"] >= 0 and shared["run_s"] > 0 and shared["wall_s"] >= shared["run_s"]
+
+
+def test_one_episode_alone_drives_as_it_does_in_a_batch():
+    # One episode runs its policy unbatched (a lax.cond takes one branch); in a batch the
+    # same episode, with the same key, takes the same decisions (the same true poses).
+    from activeslam.agents.rollout import policy_rollout
+
+    env = bench._env()
+    params = env.make_params("env1")
+    p = bench.make_policy("frontier")
+    act = bench._policy_make_act(p)(())
+    keys = jax.random.split(jax.random.key(4), 2)
+    run = jax.jit(lambda k: policy_rollout(env, act, p.init, k, params, 30, bench._record))
+    alive2, rec2 = run(keys)
+    alive1, rec1 = run(keys[:1])
+    np.testing.assert_array_equal(alive1[0], alive2[0])
+    for k in ("pose", "coverage", "collision"):
+        np.testing.assert_array_equal(rec1[k][0], rec2[k][0], err_msg=k)
+    # The filter's mean in a batch of one and of two differs in the last float bits only.
+    np.testing.assert_allclose(rec1["slam_pose"][0], rec2["slam_pose"][0], rtol=0, atol=1e-5)
+
+
+def test_the_benchmark_pairs_a_planners_schedule_with_its_default(monkeypatch):
+    # Stand-ins with the planners' names (the heuristic and random, cheap to run) exercise the
+    # pairing: "frontier" and "frontier@1" drive alike (the same keys), so every paired
+    # difference is exactly zero; "toed" (the heuristic) covers more than "toed@2" (random).
+    import dataclasses
+
+    monkeypatch.setattr(bench, "decision_budget", lambda grid: 25)
+    heuristic, rand = bench.make_policy("heuristic"), bench.make_policy("random")
+    named = [dataclasses.replace(heuristic, name="frontier"), dataclasses.replace(heuristic, name="frontier@1"),
+             dataclasses.replace(heuristic, name="toed"), dataclasses.replace(rand, name="toed@2"), heuristic]
+    results = bench.benchmark(named, {"builtin": [load_map("env1"), load_map("env2")]}, episodes=2, seed=1)
+    entry = results["suites"]["builtin"]
+    assert set(entry["schedule_pairs"]) == {"frontier − frontier@1", "toed − toed@2"}
+    same = entry["schedule_pairs"]["frontier − frontier@1"]
+    for k in bench.METRICS:
+        if same[k]["diff"] is not None and np.isfinite(same[k]["diff"]):
+            assert same[k]["diff"] == 0 and same[k]["lo"] == 0 and same[k]["hi"] == 0, k
+    assert entry["schedule_pairs"]["toed − toed@2"]["coverage_auc"]["diff"] > 0
+    assert set(entry["policies"]) == {"frontier", "frontier@1", "toed", "toed@2", "heuristic"}
+    assert "vs_reference" in entry["policies"]["toed@2"] and "vs_reference" not in entry["policies"]["heuristic"]
+    text = bench.markdown(results)
+    assert "The planners' schedule" in text and "| frontier − frontier@1 | +0.00 [+0.00, +0.00]" in text
+    assert "Paired differences against heuristic" in text
+
+
 def test_evaluate_runs_policies_without_a_workdir_and_refuses_an_unknown_one(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert evaluate_cli.main(["--policies", "random", "--maps", "env2", "--episodes", "2", "--out", str(out)]) == 0
@@ -78,7 +170,7 @@ def test_evaluate_runs_policies_without_a_workdir_and_refuses_an_unknown_one(tmp
     assert results["agents"]["random"] == {"workdir": None, "agent": "random", "seeds": [0]}
     bad = tmp_path / "bad.json"
     assert evaluate_cli.main(["--policies", "random,astar", "--maps", "env2", "--out", str(bad)]) == 2
-    assert "unknown astar" in capsys.readouterr().err and not bad.exists()
+    assert "unknown policy 'astar'" in capsys.readouterr().err and not bad.exists()
     assert evaluate_cli.main(["--maps", "env2", "--out", str(bad)]) == 2
     assert not bad.exists()
 

@@ -5,6 +5,8 @@
   obstacle grids with several sources, on a serpentine maze that needs many sweeps, and
   with one sweep only (not converged: an upper bound that is strictly above somewhere);
 * :func:`planning.dilate` against ``scipy.ndimage.binary_dilation`` with a square;
+* :func:`planning.plan_path` and :func:`planning.stored_waypoint` against the field they
+  walk (each stored step goes to a 4-neighbour of lower cost) and :func:`planning.waypoint`;
 * :func:`planning.path_clear` and :func:`planning.turn_clear` on scans of straight walls
   worked out by hand (the creep circle of a turn has radius ``turn_v / turn_omega``).
 """
@@ -166,6 +168,22 @@ def test_dilate_equals_binary_dilation_with_a_square(seed, radius):
     ref = scipy.ndimage.binary_dilation(mask, structure=np.ones((2 * radius + 1,) * 2, bool), border_value=0)
     assert got.dtype == bool
     np.testing.assert_array_equal(got, ref)
+    # Grown one from another, the dilations by increasing radii are the same squares.
+    radii = (radius, radius + 1, radius + 3)
+    for r, grown in zip(radii, planning.dilations(jnp.asarray(mask), radii)):
+        want = scipy.ndimage.binary_dilation(mask, structure=np.ones((2 * r + 1,) * 2, bool), border_value=0)
+        np.testing.assert_array_equal(np.asarray(grown), want)
+
+
+def test_a_planning_cell_is_known_when_half_its_fine_cells_are_visited():
+    rng = np.random.default_rng(4)
+    for f in (2, 3):
+        shape = (5 * f + 1, 4 * f + f - 1)  # ragged edges: the partial blocks are dropped
+        visits = rng.integers(0, 3, shape).astype(np.float32) * (rng.random(shape) < 0.5)
+        got = np.asarray(planning._pool_known(jnp.asarray(visits), f))
+        seen = (visits[: 5 * f, : 4 * f] > 0).reshape(5, f, 4, f).mean((1, 3))
+        np.testing.assert_array_equal(got, seen >= 0.5)
+        assert got.any() and not got.all()
 
 
 # ----------------------------------------------------------------------------- lidar checks
@@ -318,3 +336,42 @@ def test_the_waypoint_lies_on_a_shortest_path_where_it_enters_the_window():
     field = planning.path_distance(planning.one_hot_cell(b.cell, (7, 9)), planning.unit_cost(b))
     _, ok = planning.waypoint(field, target, b.cell, 2)
     assert not bool(ok)
+
+
+def test_the_stored_path_runs_down_the_field_through_the_waypoint_and_past_it():
+    occupied = np.zeros((7, 9), bool)
+    occupied[0:5, 4] = True
+    b = _belief_of(occupied, np.zeros((7, 9), bool), (0, 0))
+    from_robot = planning.path_distance(planning.one_hot_cell(b.cell, (7, 9)), planning.unit_cost(b))
+    field = np.asarray(from_robot)
+    target = jnp.asarray([0, 8], jnp.int32)
+    window, behind, n = 2, 2, 10
+    cell, ok, path = planning.plan_path(from_robot, target, b.cell, window, n, behind)
+    want_cell, want_ok = planning.waypoint(from_robot, target, b.cell, window)
+    np.testing.assert_array_equal(cell, want_cell)
+    assert bool(ok) == bool(want_ok)
+    path = np.asarray(path)
+    assert path.shape == (n, 2)
+    np.testing.assert_array_equal(path[n - 1 - behind], cell)  # the waypoint, then `behind` cells past it
+    steps = np.abs(np.diff(path, axis=0)).sum(1)
+    assert np.all(steps == 1)  # a 4-connected walk (the 20-step path is longer than n)
+    values = field[path[:, 0], path[:, 1]]
+    assert np.all(np.diff(values) < 0)  # down the cost field toward the robot
+    # A walk shorter than the store: the target repeated in front.
+    cell, _, long = planning.plan_path(from_robot, target, b.cell, window, 40, behind)
+    long = np.asarray(long)
+    first = int(np.argmax(~(long == [0, 8]).all(1)))  # the first stored cell past the target
+    assert first >= 1 and (long[:first] == [0, 8]).all()
+    assert np.all(np.abs(np.diff(long[first - 1:], axis=0)).sum(1) == 1)
+    np.testing.assert_array_equal(long[-n:], path)
+    # From the robot's cell at the plan, the stored waypoint is the plan's; farther along the
+    # path it moves on toward the target; away from the path there is none.
+    got, found, index = planning.stored_waypoint(jnp.asarray(path), b.cell, window)
+    np.testing.assert_array_equal(got, cell)
+    assert bool(found) and int(index) == n - 1 - behind
+    ahead = jnp.asarray(path[n - 1 - behind - 2])  # the robot moved two cells along it
+    got, found, index = planning.stored_waypoint(jnp.asarray(path), ahead, window)
+    assert bool(found) and int(index) < n - 1 - behind
+    assert max(abs(np.asarray(got) - np.asarray(ahead))) == window
+    _, found, _ = planning.stored_waypoint(jnp.asarray(path), jnp.asarray([6, 0], jnp.int32), window)
+    assert not bool(found)

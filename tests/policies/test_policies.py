@@ -51,6 +51,29 @@ def test_unknown_policy_names_raise_listing_the_valid_ones():
     assert "\n" not in str(err.value)
 
 
+def test_a_planner_name_with_a_schedule_plans_every_k_decisions(env1):
+    from activeslam.policies.base import parse_policy_name
+
+    _, _, obs, filt = env1
+    assert parse_policy_name("toed@1") == ("toed", 1) and parse_policy_name("heuristic") == ("heuristic", None)
+    f0 = jax.tree.map(lambda x: x[0], filt)
+    for name, k in (("frontier@1", 1), ("toed@8", 8), ("frontier", 4)):
+        p = make_policy(name)
+        assert p.name == name and p.needs_filter
+        state = p.init()
+        assert int(state["next"]) == 0  # the first decision plans, and the next plan is due in k
+        _, state = jax.jit(p.act)(state, obs[0], f0, jax.random.key(0))
+        assert int(state["next"]) == k - 1, name
+    # Its own planning config keeps its other constants; the schedule replaces replan_every.
+    mine = planning.PlanningConfig(window=7, replan_every=4)
+    p = make_policy("frontier@2", planning_config=mine)
+    assert p.name == "frontier@2"
+    for bad in ("heuristic@2", "random@1", "toed@0", "toed@", "toed@x", "frontier@-1", "toed@1.5", "greedy@2"):
+        with pytest.raises(ValueError, match="unknown policy") as err:
+            make_policy(bad)
+        assert "@K" in str(err.value) and "\n" not in str(err.value)
+
+
 def test_the_registry_builds_every_name():
     assert POLICY_NAMES == ("random", "heuristic", "frontier", "toed")
     for name in POLICY_NAMES:
@@ -179,6 +202,68 @@ def test_the_toed_target_at_reset_is_a_candidate(acted, reset_plans):
         # A frontier, or a revisit at least revisit_min (m) away; the memory says which.
         assert frontier[i, t[0], t[1]] or length * 0.1 >= weights.revisit_min
         assert bool(states["frontier"][i]) == bool(frontier[i, t[0], t[1]])
+
+
+def test_locate_and_frontier_at_agree_with_the_whole_belief(env1, reset_plans):
+    _, _, _, filt = env1
+    _, frontier, beliefs = reset_plans
+    cfg = planning.PlanningConfig()
+    h, w = frontier.shape[1:]
+    rng = np.random.default_rng(0)
+    cells = np.concatenate([rng.integers(0, [h, w], (300, 2)), np.argwhere(frontier[0])[:50],
+                            [[0, 0], [h - 1, w - 1], [0, w - 1], [h - 1, 0], [1, 2]]]).astype(np.int32)
+    f0 = jax.tree.map(lambda x: x[0], filt)
+    got = jax.jit(jax.vmap(lambda c: planning.frontier_at(f0, c, 0.05, cfg)))(jnp.asarray(cells))
+    np.testing.assert_array_equal(np.asarray(got), frontier[0][cells[:, 0], cells[:, 1]])
+    assert np.asarray(got).any() and not np.asarray(got).all()
+    for i in range(N_ENVS):
+        pose, cell, origin, res = planning.locate(jax.tree.map(lambda x: x[i], filt), 0.05, cfg)
+        np.testing.assert_array_equal(pose, beliefs.pose[i])
+        np.testing.assert_array_equal(cell, beliefs.cell[i])
+        np.testing.assert_array_equal(origin, beliefs.origin[i])
+        assert float(res) == float(beliefs.resolution[i])
+
+
+@pytest.mark.parametrize("name", ["frontier", "toed"])
+def test_a_planner_plans_on_its_schedule_and_follows_the_stored_path_between(env1, name):
+    _, _, obs, filt = env1
+    # A reach of one cell: the targets chosen at the resets are not yet "reached" next decision.
+    cfg, rule = planning.PlanningConfig(replan_every=4), TargetRule(reach=1)
+    every = make_policy(name, planning_config=planning.PlanningConfig(replan_every=1), rule=rule)
+    sparse = make_policy(name, planning_config=cfg, rule=rule)
+    act_every, act_sparse = jax.jit(every.act), jax.jit(sparse.act)
+    key = jax.random.key(3)
+    kept = 0
+    for i in range(N_ENVS):
+        o, f = obs[i], jax.tree.map(lambda x: x[i], filt)
+        a1, s1 = act_every(every.init(), o, f, key)
+        a4, s4 = act_sparse(sparse.init(), o, f, key)
+        # The first decision plans in both, alike.
+        assert int(a1) == int(a4)
+        for k in ("target", "has", "left", "banned", "turn", "path", "path_ok"):
+            np.testing.assert_array_equal(s1[k], s4[k])
+        assert int(s1["next"]) == 0 and int(s4["next"]) == 3 and bool(s4["path_ok"])
+        # With replan_every = 1 every decision plans.
+        _, s1b = act_every(s1, o, f, key)
+        assert int(s1b["next"]) == 0
+        # The next decision from the same place plans again only if the target may be lost
+        # (reached, explored, timed out) or the stored path is left or used up.
+        _, s4b = act_sparse(s4, o, f, key)
+        _, cell, _, _ = planning.locate(f, 0.05, cfg)
+        t = s4["target"]
+        _, found, index = planning.stored_waypoint(s4["path"], cell, cfg.window)
+        watch = bool(s4["frontier"]) if name == "toed" else True
+        lost = (int(jnp.max(jnp.abs(cell - t))) <= rule.reach or int(s4["left"]) <= 0
+                or (watch and not bool(planning.frontier_at(f, t, 0.05, cfg))))
+        due = lost or not bool(found) or (int(index) == 0 and not bool((s4["path"][0] == t).all()))
+        if due:
+            assert int(s4b["next"]) == 3
+        else:  # it keeps its path and target and counts down
+            kept += 1
+            np.testing.assert_array_equal(s4b["path"], s4["path"])
+            np.testing.assert_array_equal(s4b["target"], s4["target"])
+            assert int(s4b["next"]) == 2 and int(s4b["left"]) == int(s4["left"]) - 1
+    assert kept >= 1
 
 
 # ----------------------------------------------------------------------------- TOED arithmetic
