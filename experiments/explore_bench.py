@@ -108,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--buckets", type=int, default=None,
                         help="size buckets the maps of all suites are padded to (one compiled program per policy "
                         "and bucket; default 4)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="episodes run at a time, each from its own thread (the numbers do not depend on it; "
+                        "default the CPU count, at most 8)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/EXPLORATION.md instead")
@@ -137,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     if len(set(policies)) != len(policies):
         parser.error(f"--policies {args.policies} lists a policy twice")
     if args.n_maps < 1 or args.episodes < 1 or (args.take is not None and args.take < 1) or (
-            args.buckets is not None and args.buckets < 1):
-        parser.error("--n-maps, --episodes, --take and --buckets must be >= 1")
+            args.buckets is not None and args.buckets < 1) or (args.workers is not None and args.workers < 1):
+        parser.error("--n-maps, --episodes, --take, --buckets and --workers must be >= 1")
 
     from activeslam.exploration.bench import DEFAULT_BUCKETS, benchmark, coverage_figure, default_suites, markdown
 
@@ -166,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         maps = default_suites(suites, args.n_maps, args.take)
         results = benchmark(policies, maps, args.episodes, args.seed, progress=lambda s: print(s, flush=True),
-                            agents=agents, buckets=args.buckets or DEFAULT_BUCKETS)
+                            agents=agents, buckets=args.buckets or DEFAULT_BUCKETS, workers=args.workers)
         results["config"]["command"] = command.strip()
     path = DOC if args.docs else pathlib.Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)

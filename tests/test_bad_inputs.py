@@ -152,6 +152,7 @@ EXPLORE_BENCH = [
     (["--policies", "frontier,frontier"], "twice"),
     (["--suites", "caves"], "caves"),
     (["--buckets", "0"], "--buckets"),
+    (["--workers", "0"], "--workers"),
     (["--take", "0"], "--take"),
 ]
 

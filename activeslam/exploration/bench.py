@@ -7,7 +7,9 @@ is padded; every episode's cost grows with the padded grid) and each episode run
 own jitted program for its own budget, so a small map pays neither a large map's grid nor
 its budget. One program is compiled per policy and bucket shape (:func:`benchmark` shares
 the buckets, and so the programs, between the suites); padding with free, unreachable cells
-beyond the map's own walls changes no record. Episode ``e`` of map ``m`` uses the key
+beyond the map's own walls changes no record. Programs run several at a time, each from its
+own host thread (``workers``; one episode's long chain of small operations leaves cores
+idle), the largest first; the records are those of one at a time. Episode ``e`` of map ``m`` uses the key
 ``fold_in(fold_in(key(seed), m), e)`` (common random numbers: every policy sees the same
 noise streams on the same map), the robot starts at the map's own start pose, and an episode
 ends at a collision or at its own budget (:func:`~activeslam.world.suites.decision_budget`:
@@ -28,7 +30,10 @@ mean coverage curves against decisions and distance. :func:`markdown` writes the
 from __future__ import annotations
 
 import functools
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
 
 import jax
@@ -78,6 +83,10 @@ def _record(action, reward, terminated, truncated, info, state, params):
 
 #: Size buckets (padded shapes) of :func:`explore` when none are given.
 DEFAULT_BUCKETS = 4
+# Episodes run this many at a time, each in its own host thread: one episode's program is a
+# long chain of small operations that keeps about one core busy, and XLA runs the calls of
+# different threads side by side (1.4-1.6x on 2 cores). The records do not depend on it.
+DEFAULT_WORKERS = min(8, os.cpu_count() or 1)
 
 
 def size_buckets(shapes: Sequence[tuple[int, int]], weights: Sequence[float] | None = None,
@@ -127,8 +136,8 @@ def bucket_of(shape: tuple[int, int], buckets: Sequence[tuple[int, int]]) -> tup
 
 def explore(policy: ExplorationPolicy, grids: Sequence[GridMap], episodes: int = 1, seed: int = 0,
             budgets: Sequence[int] | None = None, chunk_steps: int = 25,
-            buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None
-            ) -> dict[str, np.ndarray]:
+            buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None,
+            workers: int | None = None) -> dict[str, np.ndarray]:
     """Episodes of ``policy`` on ``grids`` (see the module docstring), on the host, each
     episode its own program.
 
@@ -138,6 +147,8 @@ def explore(policy: ExplorationPolicy, grids: Sequence[GridMap], episodes: int =
       horizon: decisions a program can run at most (static; default the largest budget):
         a larger one lets programs be shared with other calls (:func:`benchmark`) and changes
         no record.
+      workers: programs run at a time, each from its own host thread, the largest first
+        (default ``DEFAULT_WORKERS``); it changes no record.
     Returns:
       the records with leaves [M, T] (M = maps x episodes, map-major; T the largest
       budget), ``alive`` cut at each episode's own budget, ``start_pose`` [M, 3], ``map`` [M]
@@ -146,13 +157,13 @@ def explore(policy: ExplorationPolicy, grids: Sequence[GridMap], episodes: int =
       ``run_s`` (the programs' runs alone).
     """
     return _explore(_policy_make_act(policy), policy.init, None, (), grids, episodes, seed, budgets, chunk_steps,
-                    buckets=buckets, horizon=horizon)
+                    buckets=buckets, horizon=horizon, workers=workers)
 
 
 def explore_agent(trained: Policy, grids: Sequence[GridMap], episodes: int = 1, seed: int = 0,
                   budgets: Sequence[int] | None = None, chunk_steps: int = 25,
-                  buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None
-                  ) -> dict[str, np.ndarray]:
+                  buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None,
+                  workers: int | None = None) -> dict[str, np.ndarray]:
     """As :func:`explore` for every trained run of a workdir (:func:`activeslam.runs.checkpoints.load_policy`),
     greedy: M = maps x runs x episodes (map-major, then run); episode ``e`` of a map has the
     same key for every run and for :func:`explore`'s policies (common random numbers). The
@@ -161,7 +172,8 @@ def explore_agent(trained: Policy, grids: Sequence[GridMap], episodes: int = 1, 
     runs = len(trained.labels)
     run_of = np.tile(np.repeat(np.arange(runs), episodes), len(list(grids)))
     out = _explore(_agent_make_act(trained), None, run_of, trained.states, grids, episodes, seed, budgets,
-                   chunk_steps, repeat=runs, per_call=runs * episodes, buckets=buckets, horizon=horizon)
+                   chunk_steps, repeat=runs, per_call=runs * episodes, buckets=buckets, horizon=horizon,
+                   workers=workers)
     out["run"] = run_of
     return out
 
@@ -197,6 +209,7 @@ def _agent_make_act(trained: Policy):
 
 
 _PROGRAMS: dict[tuple, Any] = {}
+_COMPILE = threading.Lock()  # one compilation at a time: two threads never build one program twice
 
 
 def _program(make_act, init, horizon: int, chunk_steps: int, args: tuple) -> tuple[Any, float]:
@@ -204,27 +217,33 @@ def _program(make_act, init, horizon: int, chunk_steps: int, args: tuple) -> tup
     (0 when an earlier call compiled it)."""
     leaves, tree = jax.tree.flatten(args)
     key = (make_act, init, horizon, chunk_steps, tree, tuple((x.shape, str(x.dtype)) for x in leaves))
-    if key in _PROGRAMS:
-        return _PROGRAMS[key], 0.0
-    env = _env()
+    with _COMPILE:
+        if key in _PROGRAMS:
+            return _PROGRAMS[key], 0.0
+        env = _env()
 
-    def run(k, p, x, mem):
-        return policy_rollout(env, make_act(x), init, k, p, horizon, _record, chunk_steps=chunk_steps,
-                              batched_params=True, init_memory=mem)
+        def run(k, p, x, mem):
+            return policy_rollout(env, make_act(x), init, k, p, horizon, _record, chunk_steps=chunk_steps,
+                                  batched_params=True, init_memory=mem)
 
-    t0 = time.perf_counter()
-    _PROGRAMS[key] = jax.jit(run).lower(*args).compile()
-    return _PROGRAMS[key], time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _PROGRAMS[key] = jax.jit(run).lower(*args).compile()
+        return _PROGRAMS[key], time.perf_counter() - t0
 
 
 def _explore(make_act, init, memory_of, extra, grids, episodes, seed, budgets, chunk_steps, repeat: int = 1,
-             per_call: int = 1, buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None):
+             per_call: int = 1, buckets: int | Sequence[tuple[int, int]] = DEFAULT_BUCKETS, horizon: int | None = None,
+             workers: int | None = None):
     """Episodes in map-major order (map, then ``repeat``, then episode), ``per_call`` of one
-    map per program call; ``memory_of`` int[M] the first memory of each (or None: ``init``)."""
+    map per program call, ``workers`` calls at a time (largest first; default
+    ``DEFAULT_WORKERS``); ``memory_of`` int[M] the first memory of each (or None: ``init``)."""
     grids = list(grids)
     budgets = [decision_budget(g) for g in grids] if budgets is None else list(budgets)
     if len(budgets) != len(grids):
         raise ValueError(f"{len(budgets)} budgets for {len(grids)} maps")
+    workers = DEFAULT_WORKERS if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     if isinstance(buckets, int):
         buckets = size_buckets([g.shape for g in grids], budgets, buckets)
     steps = max(budgets)
@@ -234,11 +253,8 @@ def _explore(make_act, init, memory_of, extra, grids, episodes, seed, budgets, c
     env = _env()
     per_map = repeat * episodes
     base = jax.random.key(seed)
-    records: dict[str, np.ndarray] = {}
-    alive_all = np.zeros((len(grids) * per_map, steps), bool)
-    padded = np.zeros((len(grids) * per_map, 2), np.int64)
-    compile_s = run_s = 0.0
     t_start = time.perf_counter()
+    calls = []  # (rows, padded shape, budget, program arguments), in record order
     for m, grid in enumerate(grids):
         shape = bucket_of(grid.shape, buckets)
         data = jax.tree.map(lambda x: x[None], to_map_data(grid, shape))
@@ -248,19 +264,37 @@ def _explore(make_act, init, memory_of, extra, grids, episodes, seed, budgets, c
         for c in range(0, per_map, per_call):
             rows = slice(m * per_map + c, m * per_map + c + per_call)
             mem = None if memory_of is None else jnp.asarray(memory_of[rows], jnp.int32)
-            args = (jnp.stack(keys[c:c + per_call]), params, extra, mem)
-            program, took = _program(make_act, init, horizon, chunk_steps, args)
-            compile_s += took
-            t0 = time.perf_counter()
-            alive, rec = jax.block_until_ready(program(*args))
-            run_s += time.perf_counter() - t0
-            alive_all[rows] = np.asarray(alive)[:, :steps] & (np.arange(steps) < budgets[m])[None, :]
-            for k, v in rec.items():
-                v = np.asarray(v)[:, :steps]
-                if k not in records:
-                    records[k] = np.zeros((len(alive_all),) + v.shape[1:], v.dtype)
-                records[k][rows] = v
-            padded[rows] = shape
+            calls.append((rows, shape, budgets[m], (jnp.stack(keys[c:c + per_call]), params, extra, mem)))
+
+    def call(i):
+        args = calls[i][3]
+        program, took = _program(make_act, init, horizon, chunk_steps, args)
+        t0 = time.perf_counter()
+        alive, rec = jax.block_until_ready(program(*args))
+        return np.asarray(alive), jax.tree.map(np.asarray, rec), took, time.perf_counter() - t0
+
+    # The longest calls first (padded cells x budget), so that none is left to run alone at the end.
+    order = sorted(range(len(calls)), key=lambda i: -calls[i][1][0] * calls[i][1][1] * calls[i][2])
+    if workers == 1:
+        done = {i: call(i) for i in order}
+    else:
+        with ThreadPoolExecutor(min(workers, len(calls))) as pool:
+            done = dict(zip(order, pool.map(call, order)))
+    records: dict[str, np.ndarray] = {}
+    alive_all = np.zeros((len(grids) * per_map, steps), bool)
+    padded = np.zeros((len(grids) * per_map, 2), np.int64)
+    compile_s = run_s = 0.0
+    for i, (rows, shape, budget, _) in enumerate(calls):
+        alive, rec, took, ran = done[i]
+        compile_s += took
+        run_s += ran
+        alive_all[rows] = alive[:, :steps] & (np.arange(steps) < budget)[None, :]
+        for k, v in rec.items():
+            v = v[:, :steps]
+            if k not in records:
+                records[k] = np.zeros((len(alive_all),) + v.shape[1:], v.dtype)
+            records[k][rows] = v
+        padded[rows] = shape
     wall = time.perf_counter() - t_start
     out = dict(records)
     out["alive"] = alive_all
@@ -284,7 +318,8 @@ def _summary(table: dict[str, np.ndarray], groups: np.ndarray, seed: int) -> dic
 
 def benchmark(policies: Sequence[str | ExplorationPolicy], suites: dict[str, Sequence[GridMap]], episodes: int = 2,
               seed: int = 0, reference: str = "heuristic", progress: Callable[[str], None] | None = None,
-              agents: dict[str, str] | None = None, buckets: int = DEFAULT_BUCKETS) -> dict:
+              agents: dict[str, str] | None = None, buckets: int = DEFAULT_BUCKETS,
+              workers: int | None = None) -> dict:
     """Every policy, and every trained agent of ``agents`` (``{label: workdir}``, all its runs
     greedy), on every suite (see the module docstring); a JSON-able dict. The ``buckets``
     size buckets are formed over the maps of all suites together."""
@@ -305,10 +340,11 @@ def benchmark(policies: Sequence[str | ExplorationPolicy], suites: dict[str, Seq
         budgets = [decision_budget(g) for g in grids]
         entry = {"maps": [g.name for g in grids], "budgets": budgets, "policies": {}}
         tables, groups_of = {}, {}
-        runners = [(p.name, lambda p=p: explore(p, grids, episodes, seed, budgets, buckets=shapes, horizon=horizon))
+        runners = [(p.name, lambda p=p: explore(p, grids, episodes, seed, budgets, buckets=shapes, horizon=horizon,
+                                                      workers=workers))
                    for p in policies]
         runners += [(label, lambda t=t: explore_agent(t, grids, episodes, seed, budgets, buckets=shapes,
-                                                      horizon=horizon)) for label, t in trained.items()]
+                                                      horizon=horizon, workers=workers)) for label, t in trained.items()]
         for name, run in runners:
             rec = run()
             table = metrics.episode_table(rec, max(budgets))

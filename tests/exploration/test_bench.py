@@ -53,7 +53,7 @@ def test_map_accuracy_counts_the_observed_cells_that_agree_with_the_true_map():
 
 def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     grids = [load_map("env2"), load_map("env1")]
-    rec = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50])
+    rec = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50], workers=3)
     assert rec["alive"].shape == (4, 50)
     np.testing.assert_array_equal(rec["alive"].sum(1), [25, 25, 50, 50])  # the heuristic does not crash here
     # The env's own time limit is the episode's budget (not the task's default 500).
@@ -65,9 +65,16 @@ def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     assert np.all(np.diff(cov[:, :25], axis=1) >= -1e-6)  # coverage never falls
     table = metrics.episode_table(rec, 50)
     assert np.all(table["distance"] > 1.0) and np.all(table["map_accuracy_final"] > 0.8)
-    # Two episodes of one map differ only by their noise streams; the same seed gives the same records.
-    again = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50])
-    np.testing.assert_array_equal(again["pose"], rec["pose"])
+    # Two episodes of one map differ only by their noise streams; the same seed gives the same
+    # records, whether the episodes run three at a time (largest first) or one after another.
+    again = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50], workers=1)
+    timings = {"wall_s", "compile_s", "run_s"}
+    assert set(again) == set(rec) and {"pose", "slam_pose", "d_opt", "map_accuracy", "padded"} <= set(rec)
+    for k in set(rec) - timings:
+        np.testing.assert_array_equal(again[k], rec[k], err_msg=k)
+    assert not np.array_equal(rec["slam_pose"][0], rec["slam_pose"][1])  # the two episodes' noise differs
+    with pytest.raises(ValueError, match="workers"):
+        bench.explore(bench.make_policy("heuristic"), grids, budgets=[25, 50], workers=0)
 
 
 def test_size_buckets_hold_every_map_and_pad_least():
