@@ -8,9 +8,12 @@ order), and learning amplifies the last bit: on two AMD EPYC machines of this pr
 training episodes, the first update's loss and every episode before it agree, while after
 500 and 1,000 updates the loss differs by 0.8 and 2.8 %, the mean Q by 0.1 and 0.5 %, the
 next episodes' return by tens of points, and a 500-step greedy R_aug return (a sum of
-tanh(eta / D-opt) terms) by 0.3 %. So what comes
-before the learning is pinned exactly (or to 1e-4 for a loss), what comes after it to the
-stated tolerances, and an episode return after 500 updates not at all."""
+tanh(eta / D-opt) terms) by 0.3 %. On a third (2026-12-20), the augmented run's greedy
+evaluation after its 27 updates turned one decision the other way and collided at step 289,
+after reaching 95 % coverage (return 80.9 against 307.9; its training episodes agreed). So
+what comes before the learning is pinned exactly (or to 1e-4 for a loss), what comes after
+it to the stated tolerances, and a greedy episode's length and return after learning not at
+all (only whether it succeeded)."""
 
 from __future__ import annotations
 
@@ -49,10 +52,9 @@ def test_a_short_augmented_run_gives_the_recorded_numbers(tmp_path):
     s = run_experiment(ExperimentConfig(agent="dqn", map="env2", reward="aug", episodes=3, seeds=1, chunk_steps=300,
                                         eval_episodes=1, checkpoint_every=100), str(tmp_path), progress=False,
                        print_fn=lambda s: None)
-    assert [{k: r[k] for k in ("success_rate", "steps", "env_steps")} for r in s["runs"]] == [
-        {k: r[k] for k in ("success_rate", "steps", "env_steps")} for r in AUG_RUNS]
-    # The greedy R_aug return after learning: to 1 % (see the module docstring).
-    np.testing.assert_allclose([r["return"] for r in s["runs"]], [r["return"] for r in AUG_RUNS], rtol=1e-2)
+    # The greedy evaluation after learning: its success only (see the module docstring).
+    assert [{k: r[k] for k in ("success_rate", "env_steps")} for r in s["runs"]] == [
+        {k: r[k] for k in ("success_rate", "env_steps")} for r in AUG_RUNS]
     rows = _csv(os.path.join(tmp_path, "episodes.csv"))
     got = [[float(r["return"]), float(r["learn_return"]), int(r["length"])] for r in rows]
     want = [[float(a), float(b), int(c)] for a, b, c in AUG_EPISODES]
