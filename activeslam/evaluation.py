@@ -291,6 +291,13 @@ def load_grid(map: str | MapSpec | GridMap, flag: str = "--maps") -> GridMap:
 # Compiled rollouts, reused by later calls with the same policy function, env and shapes.
 _COMPILED: dict[Any, Any] = {}
 
+
+def release_compiled() -> None:
+    """Drop the compiled rollouts kept for later calls (their code holds memory maps: see
+    :func:`activeslam.exploration.bench.release_programs`); later calls compile again."""
+    _COMPILED.clear()
+
+
 @dataclasses.dataclass
 class _Source:
     workdir: str

@@ -24,7 +24,7 @@ policy) the episode metrics of :func:`activeslam.exploration.metrics.episode_tab
 never reaches 90 % or 95 % coverage counts its budget: censored, not dropped), the paired
 difference of every policy against the heuristic with its interval and verdict, and the
 mean coverage curves against decisions and distance. :func:`markdown` writes the tables;
-:func:`coverage_figure` draws the curves.
+:func:`coverage_figure` draws the curves. :func:`release_programs` drops the kept programs.
 """
 
 from __future__ import annotations
@@ -210,6 +210,20 @@ def _agent_make_act(trained: Policy):
 
 _PROGRAMS: dict[tuple, Any] = {}
 _COMPILE = threading.Lock()  # one compilation at a time: two threads never build one program twice
+
+
+def release_programs() -> None:
+    """Drop the compiled programs kept for later calls (and the loaded agents they act for).
+
+    XLA's CPU code takes a few memory maps per kernel and a planner's program has hundreds
+    of kernels, so a process that keeps every program it ever ran can pass the kernel's
+    limit on memory maps (``vm.max_map_count``, 65,530 by default), and the next
+    compilation then fails with a segmentation fault. Call this between independent runs in
+    one process (a notebook, a test suite); later calls compile again.
+    """
+    with _COMPILE:
+        _PROGRAMS.clear()
+        _AGENT_ACTS.clear()
 
 
 def _program(make_act, init, horizon: int, chunk_steps: int, args: tuple) -> tuple[Any, float]:

@@ -3,7 +3,9 @@ the size buckets (a map padded into a larger bucket records what it records alon
 episode alone against the same episode in a batch, and ``python -m experiments.evaluate
 --policies`` beside the trained agents' protocol."""
 
+import gc
 import json
+import os
 
 import jax
 import jax.numpy as jnp
@@ -75,6 +77,27 @@ def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     assert not np.array_equal(rec["slam_pose"][0], rec["slam_pose"][1])  # the two episodes' noise differs
     with pytest.raises(ValueError, match="workers"):
         bench.explore(bench.make_policy("heuristic"), grids, budgets=[25, 50], workers=0)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="counts the process's memory maps (Linux)")
+def test_released_programs_give_back_their_memory_maps_and_compile_again():
+    def maps():
+        with open("/proc/self/maps") as f:
+            return sum(1 for _ in f)
+
+    grid, policy = [load_map("env1")], bench.make_policy("heuristic")
+    first = bench.explore(policy, grid, episodes=1, seed=1, budgets=[10], workers=1)
+    assert bench.explore(policy, grid, episodes=1, seed=1, budgets=[10], workers=1)["compile_s"] == 0.0  # kept
+    held = maps()
+    bench.release_programs()
+    jax.clear_caches()
+    gc.collect()
+    # The program's kernels held hundreds of maps; they are unmapped once nothing holds it.
+    assert maps() < held - 300
+    again = bench.explore(policy, grid, episodes=1, seed=1, budgets=[10], workers=1)
+    assert again["compile_s"] > 0.0
+    for k in ("alive", "pose", "coverage", "d_opt"):
+        np.testing.assert_array_equal(again[k], first[k], err_msg=k)
 
 
 def test_size_buckets_hold_every_map_and_pad_least():
