@@ -10,6 +10,7 @@ Only the problem-size hyper-parameters differ from the paper's Table 2 (CartPole
 100-beam input and learns on a shorter horizon): 128 units per stream, learning rate 5e-4,
 target copy every 200 updates, a 50 000-item replay, ε over the first 20 % of the episodes,
 random initialisation; MSE loss, PER, β annealing as in the paper. See :data:`CARTPOLE`.
+``--agent ppo`` trains PPO instead (:data:`CARTPOLE_PPO`: 8 envs per seed, rollouts of 128 steps).
 """
 
 from __future__ import annotations
@@ -21,12 +22,16 @@ from experiments.cli import ArgumentParser
 
 CARTPOLE = dict(hidden=(128,), learning_rate=5e-4, buffer_size=50_000, batch_size=64, learning_starts=1_000,
                 target_update_period=200, init="random")
+# PPO: PureJaxRL's CartPole settings (8 envs here, 4 there), the defaults of PPOConfig otherwise.
+CARTPOLE_PPO = dict(num_envs=8, num_steps=128)
+AGENTS = ("d3qn", "ppo")
 SOLVED = 475.0
 
 
 def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
-                   chunk_steps: int = 10_000, **overrides) -> dict:
-    """Train D3QN on CartPole-v1 for ``seeds`` vmapped seeds; returns per-seed greedy returns.
+                   chunk_steps: int = 10_000, agent: str = "d3qn", **overrides) -> dict:
+    """Train D3QN (or PPO, ``agent="ppo"``) on CartPole-v1 for ``seeds`` vmapped seeds; returns
+    per-seed greedy returns.
 
     Returns ``{"returns": f32[seeds] mean greedy return of the final network, "solved": bool[seeds]
     (greedy mean >= 475), "solved_at": per seed the first training episode at which the mean of the
@@ -39,21 +44,35 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
 
     from activeslam.agents import DQN, TrainConfig, Trainer, dqn_config, episodes_from_logs
     from activeslam.agents.envs import CartPole
+    from activeslam.agents.ppo import PPO, PPOConfig
+    from activeslam.agents.trainer import RolloutTrainer
     from activeslam.viz.training import moving_average
 
     env = CartPole()
-    settings = {**CARTPOLE, **overrides}
-    agent = DQN(dqn_config("d3qn", **settings), env.num_actions)
-    trainer = Trainer(env, env.default_params, agent,
-                      TrainConfig(episodes=episodes, chunk_steps=chunk_steps, exploration_episodes=max(1, episodes // 5),
-                                  eval_episodes=eval_episodes, eval_steps=500))
+    num_envs = 1
+    if agent == "ppo":
+        settings = {**CARTPOLE_PPO, **overrides}
+        num_envs = settings.pop("num_envs")
+        learner = PPO(PPOConfig(**settings), env.num_actions, name="ppo")
+        chunk_steps = settings["num_steps"] * max(1, chunk_steps // (settings["num_steps"] * num_envs))
+        trainer = RolloutTrainer(env, env.default_params, learner,
+                                 TrainConfig(episodes=episodes, num_envs=num_envs, chunk_steps=chunk_steps,
+                                             eval_episodes=eval_episodes, eval_steps=500))
+        settings["num_envs"] = num_envs
+    else:
+        settings = {**CARTPOLE, **overrides}
+        learner = DQN(dqn_config("d3qn", **settings), env.num_actions)
+        trainer = Trainer(env, env.default_params, learner,
+                          TrainConfig(episodes=episodes, chunk_steps=chunk_steps,
+                                      exploration_episodes=max(1, episodes // 5), eval_episodes=eval_episodes,
+                                      eval_steps=500))
     t0 = time.time()
     runs, _ = trainer.init(jnp.stack([jax.random.key(seed + s) for s in range(seeds)]))
     history = [[] for _ in range(seeds)]
     while not trainer.done(runs):
         before = np.asarray(runs.env_steps)
         runs, logs = trainer.run_chunk(runs)
-        for r, e in enumerate(episodes_from_logs(logs, before, 1)):
+        for r, e in enumerate(episodes_from_logs(logs, before, num_envs)):
             history[r].extend(e["return"].tolist())
     jax.block_until_ready(runs)
     train_s = time.time() - t0
@@ -76,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=600, help="training episodes per seed (default 600)")
     p.add_argument("--eval-episodes", type=int, default=100, help="greedy episodes per seed (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--agent", default="d3qn", choices=AGENTS, help="d3qn (one env per seed) or ppo (8 envs per seed, "
+                   "rollouts of 128 steps) (default d3qn)")
     args = p.parse_args(argv)
     for name in ("seeds", "episodes", "eval_episodes"):
         if getattr(args, name) < 1:
@@ -83,8 +104,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     from activeslam.runs.machine import machine_info
 
-    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed)
-    print(f"D3QN on CartPole-v1, {args.episodes} episodes x {args.seeds} seeds in {out['train_s']:.0f} s "
+    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed, agent=args.agent)
+    print(f"{args.agent.upper()} on CartPole-v1, {args.episodes} episodes x {args.seeds} seeds in {out['train_s']:.0f} s "
           f"({machine_info()})")
     print(f"| seed | solved at episode (100-episode mean >= {SOLVED:.0f}) | best 100-episode mean | "
           f"final greedy return (mean of {args.eval_episodes}) | env steps |")

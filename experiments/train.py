@@ -43,8 +43,8 @@ def parser() -> argparse.ArgumentParser:
         "summary table (greedy success rate, steps, extrinsic return) to --workdir.",
     )
     a = p.add_argument
-    a("--agent", default=None, help=f"qlearning | dqn | ddqn | d3qn; agents of one shape may share a program: "
-      f"dqn,ddqn (default {DEFAULTS['agent']})")
+    a("--agent", default=None, help=f"qlearning | dqn | ddqn | d3qn | ppo (clipped PPO with GAE, random init; 4096 "
+      f"envs under --preset scaled); agents of one shape may share a program: dqn,ddqn (default {DEFAULTS['agent']})")
     a("--reward", default=None, help=f"extrinsic (R_F, Eq. 11) | aug (R_aug, Eq. 12: R_F + tanh(eta / f(Sigma)), Sigma "
       f"from the particle filter run in every env; R_F is logged beside it) (default {DEFAULTS['reward']})")
     a("--criterion", default=None, help=f"uncertainty criterion f of R_aug (Eq. 1-5): {' | '.join(CRITERIA)} "
@@ -63,6 +63,9 @@ def parser() -> argparse.ArgumentParser:
       "mixed; seeds 0..N-1, disjoint from the held-out suites), a new one drawn per episode; --map is then the map of "
       "the greedy evaluations during training")
     a("--episodes", type=int, default=None, help=f"training episodes per run (default {DEFAULTS['episodes']}; paper 500)")
+    a("--env-steps", type=int, default=None, help="each run's length in env steps (all its envs together) instead of "
+      "--episodes: with many envs a crashing policy's episodes are over in a few hundred steps, so an episode budget "
+      "trains the seeds that survive longest; epsilon then falls over the first 10 %% of the steps")
     a("--seeds", type=int, default=None, help=f"seeds, trained side by side in one vmapped program "
       f"(default {DEFAULTS['seeds']}; paper 5)")
     a("--seed", type=int, default=None, help=f"first seed; runs use seed, seed+1, ... (default {DEFAULTS['seed']})")
@@ -71,7 +74,7 @@ def parser() -> argparse.ArgumentParser:
     a("--preset", default=None, help="paper: one env per learner, one update per step, Table 2 | scaled: "
       "1024 envs per learner, bigger buffer and batch, --updates-per-step updates per step "
       f"(default {DEFAULTS['preset']})")
-    a("--num-envs", type=int, default=None, help="environments per learner (scaled preset only; default 1024)")
+    a("--num-envs", type=int, default=None, help="environments per learner (scaled preset only; default 1024, ppo 4096)")
     a("--updates-per-step", type=int, default=None, help="gradient updates per env step (default: 1 paper, 4 scaled)")
     a("--init", default=None, help="deep agents' initialisation: heuristic (pre-trained on the reactive lidar "
       "heuristic, the paper's non-random initialisation) | random (default heuristic)")
@@ -106,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if "overrides" in given:
             given["overrides"] = parse_overrides(given["overrides"])
+        if "env_steps" in given and "episodes" in given:
+            raise ConfigError("--env-steps and --episodes both set a run's length; give one")
         if args.resume:
             if args.workdir is None:
                 raise ConfigError("--resume needs --workdir (the run to continue)")
@@ -129,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     from activeslam.runs.experiment import run_experiment
 
     where = (f"{config.train_maps} procedural maps (evaluated in {config.map})" if config.train_maps else config.map)
-    print(f"training {config.agent} in {where}: {config.episodes} episodes x {config.seeds} seeds -> {workdir}")
+    length = f"{config.env_steps:,} env steps" if config.env_steps else f"{config.episodes} episodes"
+    print(f"training {config.agent} in {where}: {length} x {config.seeds} seeds -> {workdir}")
     try:  # a constant out of range (checked as the envs are built), no readable checkpoint, a writer first
         run_experiment(config, workdir, resume=args.resume, progress=not args.no_progress)
     except (ConfigError, CheckpointError, WorkdirBusy) as err:

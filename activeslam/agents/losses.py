@@ -1,4 +1,5 @@
-"""Bootstrapped targets and TD losses for deep Q-learning (paper Eq. 9–10).
+"""Bootstrapped targets and TD losses for deep Q-learning (paper Eq. 9–10), and PPO's
+advantages and clipped losses.
 
 All functions are per-transition or per-batch pure functions:
 ``reward: f32[B]``, ``discount: f32[B]`` (γ, or 0 where the episode terminated: a
@@ -8,6 +9,7 @@ collision; truncation at the step limit keeps γ, so it is bootstrapped),
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 
@@ -75,3 +77,52 @@ def large_margin_loss(q: jnp.ndarray, expert_action: jnp.ndarray, margin: float)
     is_expert = jnp.arange(num_actions) == expert_action[..., None]
     q_expert = jnp.take_along_axis(q, expert_action[..., None], -1)[..., 0]
     return (jnp.max(q + margin * (~is_expert), -1) - q_expert).mean()
+
+
+# ---------------------------------------------------------------------------- PPO
+def gae(
+    reward: jnp.ndarray,
+    value: jnp.ndarray,
+    next_value: jnp.ndarray,
+    terminated: jnp.ndarray,
+    done: jnp.ndarray,
+    gamma: float | jnp.ndarray,
+    lam: float | jnp.ndarray,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Generalised advantage estimates (Schulman et al. 2016), time-major ``[T, ...]``.
+
+    ``δ_t = r_t + γ (1 − terminated_t) V(s'_t) − V(s_t)`` with ``s'_t`` the observation the step
+    produced *before* any reset (``next_value``), so a time-limit truncation is bootstrapped and
+    a collision is not; ``A_t = δ_t + γ λ (1 − done_t) A_{t+1}`` with ``done = terminated |
+    truncated`` cutting the sum at every episode end, and ``A_T = 0`` past the rollout (its last
+    step bootstraps through ``next_value``). Returns ``(advantages, returns = A + V)``, f32[T, ...].
+    """
+    not_term = 1.0 - terminated.astype(jnp.float32)
+    not_done = 1.0 - done.astype(jnp.float32)
+    delta = reward + gamma * not_term * next_value - value
+
+    def back(carry, x):
+        d, nd = x
+        a = d + gamma * lam * nd * carry
+        return a, a
+
+    _, adv = jax.lax.scan(back, jnp.zeros_like(delta[0]), (delta, not_done), reverse=True)
+    return adv, adv + value
+
+
+def clipped_surrogate(ratio: jnp.ndarray, advantage: jnp.ndarray, clip_eps: float | jnp.ndarray) -> jnp.ndarray:
+    """PPO's clipped policy loss (Schulman et al. 2017, Eq. 7), to be minimised, mean over the batch:
+    ``−mean min(ρ A, clip(ρ, 1 − ε, 1 + ε) A)`` with ``ρ = π(a|s) / π_old(a|s)``."""
+    clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
+    return -jnp.minimum(ratio * advantage, clipped * advantage).mean()
+
+
+def value_loss(value: jnp.ndarray, old_value: jnp.ndarray, returns: jnp.ndarray,
+               clip_eps: float | jnp.ndarray | None = None) -> jnp.ndarray:
+    """``½ mean (V − R)²``; with ``clip_eps`` the clipped form of PPO's reference code,
+    ``½ mean max((V − R)², (V_old + clip(V − V_old, −ε, ε) − R)²)``."""
+    err = (value - returns) ** 2
+    if clip_eps is not None:
+        v_clip = old_value + jnp.clip(value - old_value, -clip_eps, clip_eps)
+        err = jnp.maximum(err, (v_clip - returns) ** 2)
+    return 0.5 * err.mean()

@@ -38,6 +38,7 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from activeslam.agents.distributed import host_array
+from activeslam.agents.ppo import Rollout
 from activeslam.agents.rollout import greedy_rollout, split_keys
 from activeslam.agents.schedules import linear_epsilon
 from activeslam.agents.types import Transition
@@ -56,6 +57,12 @@ class TrainConfig:
         ``exploration_episodes`` completed episodes (paper: 1 → 0.02 over 50).
       eval_episodes: greedy episodes per run in :meth:`Trainer.evaluate`.
       eval_steps: steps of a greedy episode (the env's own limit truncates it first).
+      env_steps: when > 0, each run's length in env steps (all its envs together) instead of
+        ``episodes``: with many envs, a run of a policy that crashes completes its episodes
+        in a few hundred steps (and a run that survives gets far more training), so a budget
+        of episodes is a budget of survival. ε then falls over the first ``exploration_fraction``
+        of the steps and β anneals over all of them.
+      exploration_fraction: see ``env_steps``.
     """
 
     episodes: int = 500
@@ -66,11 +73,17 @@ class TrainConfig:
     exploration_episodes: float = 50
     eval_episodes: int = 10
     eval_steps: int = 500
+    env_steps: int = 0
+    exploration_fraction: float = 0.1
 
     def __post_init__(self):
         for name in ("episodes", "num_envs", "chunk_steps", "eval_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.env_steps < 0:
+            raise ValueError(f"env_steps must be >= 0, got {self.env_steps}")
+        if not 0 < self.exploration_fraction <= 1:
+            raise ValueError(f"exploration_fraction must be in (0, 1], got {self.exploration_fraction}")
         if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
             raise ValueError("need 0 <= epsilon_end <= epsilon_start <= 1")
 
@@ -307,38 +320,67 @@ class Trainer:
     def shard(self, runs: RunState) -> RunState:
         return jax.device_put(runs, self.shardings(runs))
 
+    # ------------------------------------------------------------------ a run's length
+    def _active(self, run: RunState) -> jnp.ndarray:
+        """Whether the run still learns (bool[]): its episodes, or its env steps, not yet done."""
+        cfg = self.config
+        return run.env_steps < cfg.env_steps if cfg.env_steps else run.episodes < cfg.episodes
+
+    def _progress(self, run: RunState) -> jnp.ndarray:
+        """The fraction of the run done (f32[]; β annealing, PPO's step-size anneal)."""
+        cfg = self.config
+        if cfg.env_steps:
+            return run.env_steps.astype(jnp.float32) / cfg.env_steps
+        return run.episodes.astype(jnp.float32) / cfg.episodes
+
+    def _epsilon(self, run: RunState) -> jnp.ndarray:
+        cfg = self.config
+        if cfg.env_steps:
+            return linear_epsilon(run.env_steps, cfg.epsilon_start, cfg.epsilon_end,
+                                  cfg.exploration_fraction * cfg.env_steps)
+        return linear_epsilon(run.episodes, cfg.epsilon_start, cfg.epsilon_end, cfg.exploration_episodes)
+
+    def _count(self, run: RunState) -> jnp.ndarray:
+        """What the run's length counts: episodes, or env steps (the progress reports' unit)."""
+        return run.env_steps if self.config.env_steps else run.episodes
+
     # ------------------------------------------------------------------ one step
     def _step(self, run: RunState, params: Any) -> tuple[RunState, StepLog]:
-        cfg = self.config
-        params = self.env_params if params is None else params
-        e = cfg.num_envs
-        active = run.episodes < cfg.episodes
+        active = self._active(run)
         key, k_act, k_env, k_learn = jax.random.split(jax.random.wrap_key_data(run.key), 4)
-        epsilon = linear_epsilon(run.episodes, cfg.epsilon_start, cfg.epsilon_end, cfg.exploration_episodes)
+        epsilon = self._epsilon(run)
         action = self.agent.act(run.agent, run.obs, k_act, epsilon)
+        out = self._env_step(run, k_env, action, params, active)
+        transition = Transition(obs=run.obs, action=action, reward=out["learn_reward"], next_obs=out["final_obs"],
+                                terminated=out["terminated"])
+        agent_state, metrics = self.agent.learn(run.agent, transition, k_learn, self._progress(run), active)
+        return self._advance(run, key, out, agent_state, metrics, epsilon, active)
+
+    def _env_step(self, run: RunState, key: jax.Array, action: jnp.ndarray, params: Any, active: jnp.ndarray) -> dict:
+        """Every env of a run steps once (held where the run is not ``active``)."""
+        params = self.env_params if params is None else params
         # A finished run's environments are held: their state comes back unchanged (the
         # task does it without copying its particle maps).
         obs, env_state, reward, terminated, truncated, info = jax.vmap(
             self.train_env.step_held, in_axes=(0, 0, 0, None, None))(
-            jax.random.split(k_env, e), run.env_state, action, params, ~active
+            jax.random.split(key, self.config.num_envs), run.env_state, action, params, ~active
         )
         learn_reward = reward.astype(jnp.float32)
-        reward = _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32)
-        transition = Transition(
-            obs=run.obs,
-            action=action,
-            reward=learn_reward,
-            next_obs=info.final_obs.astype(jnp.float32),
-            terminated=terminated,
-        )
-        progress = run.episodes.astype(jnp.float32) / cfg.episodes
-        agent_state, metrics = self.agent.learn(run.agent, transition, k_learn, progress, active)
+        return {"obs": obs.astype(jnp.float32), "env_state": env_state, "learn_reward": learn_reward,
+                "reward": _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32),
+                "terminated": terminated, "truncated": truncated, "final_obs": info.final_obs.astype(jnp.float32),
+                "info": info.step}
 
-        done = terminated | truncated
-        ep_return = run.ep_return + reward
-        ep_learn_return = run.ep_learn_return + learn_reward
+    def _advance(self, run: RunState, key: jax.Array, out: dict, agent_state: Any, metrics: dict,
+                 epsilon: jnp.ndarray, active: jnp.ndarray) -> tuple[RunState, StepLog]:
+        """The run after one step of its envs (``_env_step``'s ``out``) and that step's log."""
+        e = self.config.num_envs
+        terminated = out["terminated"]
+        done = terminated | out["truncated"]
+        ep_return = run.ep_return + out["reward"]
+        ep_learn_return = run.ep_learn_return + out["learn_reward"]
         ep_length = run.ep_length + 1
-        success = _info_value(info.step, "success", jnp.zeros(e, bool))
+        success = _info_value(out["info"], "success", jnp.zeros(e, bool))
         log = StepLog(
             done=done & active,
             ep_return=ep_return,
@@ -352,15 +394,15 @@ class Trainer:
             q=metrics["q"],
             updated=metrics["updated"],
             info={} if self.record_info is None else
-            {k: v.astype(jnp.float32) for k, v in self.record_info(info.step).items()},
+            {k: v.astype(jnp.float32) for k, v in self.record_info(out["info"]).items()},
         )
         keep = lambda new, old: jax.tree.map(  # noqa: E731
             lambda n, o: jnp.where(active.reshape((1,) * n.ndim) if n.ndim else active, n, o), new, old
         )
         new = RunState(
             agent=agent_state,  # masked inside learn()
-            env_state=env_state,  # held by the env where not active
-            obs=keep(obs.astype(jnp.float32), run.obs),
+            env_state=out["env_state"],  # held by the env where not active
+            obs=keep(out["obs"], run.obs),
             key=jnp.where(active, jax.random.key_data(key), run.key),
             episodes=run.episodes + jnp.where(active, done.sum(), 0).astype(jnp.int32),
             env_steps=run.env_steps + jnp.where(active, e, 0).astype(jnp.int32),
@@ -376,7 +418,7 @@ class Trainer:
         def body(r, t):
             r, log = self._step(r, params)
             if every:  # t is shared by the vmapped runs: one report per run and tick
-                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, r.episodes),
+                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(r)),
                              lambda: None)
             return r, log
 
@@ -421,7 +463,10 @@ class Trainer:
         return self._chunk_fns[steps](runs, params)
 
     def done(self, runs: RunState) -> bool:
-        """Whether every run has completed its episodes (every process must ask: it gathers)."""
+        """Whether every run has completed its episodes, or its env steps (every process must ask:
+        it gathers)."""
+        if self.config.env_steps:
+            return bool(np.all(host_array(runs.env_steps) >= self.config.env_steps))
         return bool(np.all(host_array(runs.episodes) >= self.config.episodes))
 
     # ------------------------------------------------------------------ evaluation
@@ -468,6 +513,66 @@ class Trainer:
             "success": np.take_along_axis(rec["success"], last, -1)[..., 0] & alive.any(-1),
             "collision": (alive & rec["terminated"]).any(-1),
         }
+
+
+class RolloutTrainer(Trainer):
+    """:class:`Trainer` for an on-policy learner that learns from whole rollouts (PPO,
+    :class:`~activeslam.agents.ppo.PPO`), PureJaxRL's shape in the same family: the same envs,
+    run state, logs, sharding, checkpoints, resume and evaluations.
+
+    Every iteration each run's envs step ``agent.config.num_steps`` times under the policy
+    (``agent.sample``), then ``agent.update`` learns from that rollout; a chunk is a
+    ``lax.scan`` over iterations, so ``chunk_steps`` must be a multiple of ``num_steps``.
+    A run that completes its episodes (or env steps) during a rollout makes no update from it (its later
+    steps are held, as in :class:`Trainer`). The update's loss and mean value are logged on
+    the last step of its rollout (``StepLog.updated``); ``epsilon`` is 0.
+    """
+
+    def __init__(self, env: Any, env_params: Any, agent: Any, config: TrainConfig, **kwargs):
+        if kwargs.get("init_policy") is not None:
+            raise ValueError("an on-policy learner starts from its own initialisation (no init_policy)")
+        steps = agent.config.num_steps
+        if config.chunk_steps % steps:
+            raise ValueError(f"chunk_steps ({config.chunk_steps}) must be a multiple of the rollout length {steps}")
+        if (config.num_envs * steps) % agent.config.minibatches:
+            raise ValueError(f"a rollout of {config.num_envs} envs x {steps} steps does not split into "
+                             f"{agent.config.minibatches} minibatches")
+        super().__init__(env, env_params, agent, config, **kwargs)
+
+    def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
+        agent, every = self.agent, self.progress_every
+        length = agent.config.num_steps
+        if steps % length:
+            raise ValueError(f"a chunk of {steps} steps is not a whole number of rollouts of {length}")
+        no_update = {"loss": jnp.zeros((), jnp.float32), "q": jnp.zeros((), jnp.float32),
+                     "updated": jnp.zeros((), bool)}
+
+        def collect(r, t):
+            active = self._active(r)
+            key, k_act, k_env = jax.random.split(jax.random.wrap_key_data(r.key), 3)
+            action, log_prob, value = agent.sample(r.agent, r.obs, k_act)
+            out = self._env_step(r, k_env, action, params, active)
+            step = Rollout(obs=r.obs, action=action, log_prob=log_prob, value=value, reward=out["learn_reward"],
+                           terminated=out["terminated"], done=out["terminated"] | out["truncated"],
+                           next_value=agent.value(r.agent, out["final_obs"]))
+            r, log = self._advance(r, key, out, r.agent, no_update, jnp.zeros((), jnp.float32), active)
+            if every:
+                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(r)),
+                             lambda: None)
+            return r, (log, step)
+
+        def iteration(r, i):
+            r, (logs, rollout) = jax.lax.scan(collect, r, i * length + jnp.arange(length))
+            active = self._active(r)  # still learning once the rollout is in
+            key, k_update = jax.random.split(jax.random.wrap_key_data(r.key))
+            agent_state, m = agent.update(r.agent, rollout, k_update, active, self._progress(r))
+            r = r.replace(agent=agent_state, key=jnp.where(active, jax.random.key_data(key), r.key))
+            logs = logs.replace(loss=logs.loss.at[-1].set(m["loss"]), q=logs.q.at[-1].set(m["value"]),
+                                updated=logs.updated.at[-1].set(active))
+            return r, logs
+
+        run, logs = jax.lax.scan(iteration, run, jnp.arange(steps // length))
+        return run, jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), logs)
 
 
 def episodes_from_logs(logs: StepLog, env_steps_before: np.ndarray, num_envs: int, step_before: int = 0) -> list[dict]:

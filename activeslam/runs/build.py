@@ -10,8 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from activeslam.agents.dqn import DQN, dqn_config
+from activeslam.agents.ppo import PPO, PPOConfig
 from activeslam.agents.qlearning import QLearning, QLearningConfig
-from activeslam.agents.trainer import TrainConfig, Trainer
+from activeslam.agents.trainer import RolloutTrainer, TrainConfig, Trainer
 from activeslam.policies.heuristic import reactive_action
 from activeslam.runs.config import SCALED, STEP_INFO, ConfigError, ExperimentConfig, load_config
 from activeslam.task.env import ActiveSLAMEnv, TaskConfig
@@ -60,6 +61,10 @@ def build_agent(config: ExperimentConfig) -> tuple[Any, list | None, list[tuple[
     init_policy = None
     if cfg.agents == ("qlearning",):
         return QLearning(QLearningConfig(), ActiveSLAMEnv.num_actions, n_beams), None, labels, None
+    if cfg.on_policy:
+        agent = PPO(PPOConfig(num_steps=cfg.ppo_preset["num_steps"]), ActiveSLAMEnv.num_actions,
+                    input_scale=1.0 / max_range, name=cfg.agent)
+        return agent, [agent.hyper()] * len(labels), labels, None
     # Training on (--init-from) keeps the source's initialisation setting, so its loss (the
     # margin term on the heuristic's demonstrations) goes on; nothing is pre-trained again.
     source_init = load_config(cfg.init_from).resolved().init if cfg.init_from else None
@@ -85,6 +90,7 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
         num_envs=cfg.num_envs,
         chunk_steps=cfg.chunk_steps,
         exploration_episodes=max(1.0, cfg.episodes / 10) if scaled else 50,
+        env_steps=cfg.env_steps or 0,
         # Training on from a trained run: its exploration is over, ε stays at its final value.
         epsilon_start=TrainConfig.epsilon_end if cfg.init_from else TrainConfig.epsilon_start,
         eval_episodes=cfg.eval_episodes,
@@ -92,6 +98,7 @@ def build(config: ExperimentConfig) -> tuple[Trainer, jax.Array, list | None, li
     )
     record_info = (lambda info: {k: info.criteria[k] for k in STEP_INFO}) if cfg.uses_slam else None
     keys = jnp.stack([jax.random.key(seed) for _, seed in labels])
-    trainer = Trainer(env, params, agent, train_cfg, eval_env=eval_env, eval_params=eval_params,
-                      record_info=record_info, init_policy=init_policy)
+    kind = RolloutTrainer if cfg.on_policy else Trainer
+    trainer = kind(env, params, agent, train_cfg, eval_env=eval_env, eval_params=eval_params,
+                   record_info=record_info, init_policy=init_policy)
     return trainer, keys, hypers, labels

@@ -22,7 +22,8 @@ from activeslam.uncertainty import CRITERIA as CRITERION_TABLE
 from activeslam.world.env import EnvParams
 from activeslam.world.io import load_map
 
-AGENT_NAMES = ("qlearning",) + DEEP_AGENTS
+ON_POLICY = ("ppo",)
+AGENT_NAMES = ("qlearning",) + DEEP_AGENTS + ON_POLICY
 CRITERIA = tuple(CRITERION_TABLE)
 PRESETS = ("paper", "scaled")
 TRAIN_MAP_KINDS = ("maze", "rooms", "mixed")
@@ -32,7 +33,12 @@ LOSSES = ("mse", "huber")
 
 # Preset values that differ from the paper's (the paper preset is every class's defaults).
 SCALED = dict(num_envs=1024, updates_per_step=4, buffer_size=200_000, batch_size=256, learning_starts=10_000,
-              target_update_period=2_500, chunk_steps=200)
+              target_update_period=500, chunk_steps=200)
+
+# PPO's preset values: environments per learner and rollout length, as --preset scaled and paper
+# give them (the rollout length divides the chunk; a paper-preset learner has one env).
+PPO_SCALED = dict(num_envs=4096, num_steps=20, chunk_steps=200)
+PPO_PAPER = dict(num_envs=1, num_steps=128, chunk_steps=10_240)
 
 STEP_INFO = ("d_opt", "entropy")  # recorded at every training step when the SLAM runs
 
@@ -60,6 +66,8 @@ class ExperimentConfig:
     criterion: str | None = None
     map: str = "env1"
     episodes: int = 100
+    env_steps: int | None = None
+    """Each run's length in env steps (all its envs together) instead of ``episodes``."""
     seeds: int = 2
     seed: int = 0
     preset: str = "paper"
@@ -95,6 +103,15 @@ class ExperimentConfig:
         return self.reward == "aug" or self.log_uncertainty
 
     @property
+    def on_policy(self) -> bool:
+        """Whether the learner is on-policy (ppo), trained by rollouts."""
+        return self.agent in ON_POLICY
+
+    @property
+    def ppo_preset(self) -> dict:
+        return PPO_SCALED if self.preset == "scaled" else PPO_PAPER
+
+    @property
     def agents(self) -> tuple[str, ...]:
         return tuple(a.strip() for a in self.agent.split(","))
 
@@ -105,6 +122,8 @@ class ExperimentConfig:
                 raise ConfigError(f"--agent: unknown agent {a!r}; choose from {', '.join(AGENT_NAMES)}")
         if len(set(self.agents)) != len(self.agents):
             raise ConfigError(f"--agent: {self.agent!r} lists an agent twice")
+        if len(self.agents) > 1 and set(self.agents) & set(ON_POLICY):
+            raise ConfigError(f"--agent: {self.agent} cannot share one program: ppo trains alone")
         if len(self.agents) > 1:
             shapes = {dqn_config(a).shape_key() for a in self.agents if a in DEEP_AGENTS}
             if "qlearning" in self.agents or len(shapes) > 1:
@@ -133,16 +152,27 @@ class ExperimentConfig:
             raise ConfigError(f"--init: unknown initialisation {self.init!r}; choose from {', '.join(INITS)}")
         if self.init is not None and "qlearning" in self.agents:
             raise ConfigError("--init applies to the deep agents (dqn, ddqn, d3qn), not to tabular qlearning")
+        if self.on_policy:
+            if self.init not in (None, "random"):
+                raise ConfigError("--init: ppo starts from a random initialisation (no heuristic pre-training)")
+            if self.updates_per_step is not None:
+                raise ConfigError("--updates-per-step applies to the Q-learners; ppo makes its epochs x minibatches "
+                                  "updates once per rollout")
+            if self.loss != "mse":
+                raise ConfigError("--loss applies to the Q-learners' TD loss, not to ppo")
         if self.loss not in LOSSES:
             raise ConfigError(f"--loss: unknown loss {self.loss!r}; choose from {', '.join(LOSSES)}")
         if self.loss != "mse" and "qlearning" in self.agents:
             raise ConfigError("--loss applies to the deep agents, not to tabular qlearning")
+        if self.chunk_steps is not None and self.on_policy and self.chunk_steps % self.ppo_preset["num_steps"]:
+            raise ConfigError(f"--chunk-steps must be a multiple of ppo's rollout length {self.ppo_preset['num_steps']} "
+                              f"(--preset {self.preset}), got {self.chunk_steps}")
         if self.preset == "paper" and self.num_envs not in (None, 1):
             raise ConfigError("--num-envs needs --preset scaled (the paper preset runs one env per learner)")
         if self.updates_per_step is not None and "qlearning" in self.agents:
             raise ConfigError("--updates-per-step applies to the deep agents, not to tabular qlearning")
         for name, low in [("episodes", 1), ("seeds", 1), ("seed", 0), ("num_envs", 1), ("updates_per_step", 1),
-                          ("chunk_steps", 1), ("eval_episodes", 1), ("eval_every", 0), ("checkpoint_every", 1)]:
+                          ("chunk_steps", 1), ("env_steps", 1), ("eval_episodes", 1), ("eval_every", 0), ("checkpoint_every", 1)]:
             value = getattr(self, name)
             if value is not None and value < low:
                 raise ConfigError(f"--{name.replace('_', '-')} must be >= {low}, got {value}")
@@ -200,6 +230,13 @@ class ExperimentConfig:
         """The config with the preset's values in its ``None`` fields."""
         scaled = self.preset == "scaled"
         deep = "qlearning" not in self.agents
+        if self.on_policy:
+            ppo = self.ppo_preset
+            return dataclasses.replace(self, num_envs=self.num_envs or ppo["num_envs"],
+                                       init="random" if self.init_from is None else None,
+                                       chunk_steps=self.chunk_steps or ppo["chunk_steps"],
+                                       criterion=self.criterion or (None if self.reward != "aug" else "d"),
+                                       eta=self.eta or (None if self.reward != "aug" else ETA))
         return dataclasses.replace(
             self,
             num_envs=self.num_envs or (SCALED["num_envs"] if scaled else 1),

@@ -54,7 +54,7 @@ from activeslam.runs.logs import (
     write_step_log,
 )
 from activeslam.viz import save_figure
-from activeslam.viz.training import fig4_training_curves
+from activeslam.viz.training import fig4_training_curves, learning_curves
 
 
 # ---------------------------------------------------------------------------- workdirs
@@ -141,15 +141,17 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
             print_fn(f"heuristic initialisation: greedy action = heuristic's on {100 * agree.mean():.1f} % of its states")
     tb = tensorboard_writer(os.path.join(workdir, "tb"), resume_step=meta["step"] if resume else None)
     chunk, step, wall_before = meta["chunk"], meta["step"], meta["wall_s"]
-    target = cfg.episodes
+    # The progress bar counts what ends the runs: episodes, or env steps (--env-steps).
+    target = cfg.env_steps or cfg.episodes
+    count = (lambda r: np.asarray(r.env_steps)) if cfg.env_steps else (lambda r: np.asarray(r.episodes))
     eval_key = jax.random.key(cfg.seed + 1_000_003)
     last_saved = np.asarray(runs.episodes).min() // cfg.checkpoint_every
     bar, phase = None, ["evaluating"]  # the phase a greedy evaluation's progress names
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=target * len(labels), initial=int(np.minimum(np.asarray(runs.episodes), target).sum()),
-                   unit="ep", desc=f"{cfg.agent} {os.path.basename(str(cfg.map))}", dynamic_ncols=True)
+        bar = tqdm(total=target * len(labels), initial=int(np.minimum(count(runs), target).sum()),
+                   unit="step" if cfg.env_steps else "ep", unit_scale=bool(cfg.env_steps), desc=f"{cfg.agent} {os.path.basename(str(cfg.map))}", dynamic_ncols=True)
         # Inside a chunk, every run reports its episodes every PROGRESS_ENV_STEPS of its env steps.
         trainer.progress_every = max(1, -(-PROGRESS_ENV_STEPS // cfg.num_envs))
         limit, last_row = trainer.config.eval_steps, [""]
@@ -183,7 +185,7 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
             append_csv(chunks_csv, CHUNK_FIELDS, [row])
             tensorboard_scalars(tb, row, episodes)
             if bar is not None:
-                bar.update(int(np.minimum(np.asarray(runs.episodes), target).sum()) - bar.n)
+                bar.update(int(np.minimum(count(runs), target).sum()) - bar.n)
                 last_row[0] = _postfix(row) + "; "
                 bar.set_postfix_str(_postfix(row), refresh=True)
             done = trainer.done(runs)
@@ -262,14 +264,21 @@ HEURISTIC_LABEL = "heuristic (no learning)"
 
 def write_curves(workdir: str, cfg: ExperimentConfig, summary: dict) -> str:
     """``curves.png`` in the workdir: every training episode's return (R_F) per agent, mean over
-    seeds, its moving average and the heuristic's greedy return (the paper's Fig. 4 layout)."""
+    seeds, its moving average and the heuristic's greedy return (the paper's Fig. 4 layout); and,
+    with greedy evaluations during training, ``learning.png`` (:func:`learning_curves`)."""
     window = max(1, min(25, cfg.episodes // 10))
     labels = list(dict.fromkeys(r["agent"] for r in summary["runs"]))
     title = f"Training in {os.path.basename(str(cfg.map))}: {', '.join(labels)} (moving average over {window} episodes)"
     base = summary.get("baseline")
-    fig = fig4_training_curves({cfg.agent: workdir}, window=window, title=title,
-                               baseline=(f"{base['agent']}, greedy", base["return"]) if base else None)
-    return save_figure(fig, os.path.join(workdir, "curves.png"), dpi=120)
+    reference = (f"{base['agent']}, greedy", base["return"]) if base else None
+    fig = fig4_training_curves({cfg.agent: workdir}, window=window, title=title, baseline=reference)
+    path = save_figure(fig, os.path.join(workdir, "curves.png"), dpi=120)
+    if cfg.eval_every:  # greedy success and return against env steps and wall-clock time
+        fig = learning_curves({cfg.agent: workdir}, baseline=reference,
+                              title=f"Learning in {os.path.basename(str(cfg.map))}: {cfg.agent}, {len(summary['runs'])} "
+                              "runs (one greedy episode per run and chunk)")
+        save_figure(fig, os.path.join(workdir, "learning.png"), dpi=120)
+    return path
 
 
 def _final_summary(trainer, runs, labels, cfg, eval_key, wall_s) -> dict:
@@ -289,7 +298,8 @@ def _final_summary(trainer, runs, labels, cfg, eval_key, wall_s) -> dict:
     baseline = {"agent": HEURISTIC_LABEL, "success_rate": float(base["success"].mean()),
                 "return": float(base["return"].mean()), "steps": float(base["length"].mean()),
                 "collision_rate": float(base["collision"].mean())}
-    return {"map": cfg.map, "episodes": cfg.episodes, "eval_episodes": cfg.eval_episodes, "wall_s": wall_s,
+    return {"map": cfg.map, "episodes": cfg.episodes, "env_steps": cfg.env_steps, "eval_episodes": cfg.eval_episodes,
+            "wall_s": wall_s,
             "runs": per_run, "baseline": baseline}
 
 
@@ -303,8 +313,10 @@ def update_warnings(summary: dict) -> list[str]:
 def format_summary(summary: dict) -> str:
     """A Markdown table: one row per run, then mean (std) per agent over its seeds (Table 3 style)."""
     head = "| agent | seed | SR % | steps | R (extrinsic) | collisions % | train episodes | env steps | updates |"
+    length = (f"{summary['env_steps']:,} training env steps" if summary.get("env_steps")
+              else f"{summary['episodes']} training episodes")
     lines = [f"Greedy evaluation in {summary['map']}: {summary['eval_episodes']} episodes per run "
-             f"after {summary['episodes']} training episodes ({summary['wall_s']:.0f} s)", "", head,
+             f"after {length} ({summary['wall_s']:.0f} s)", "", head,
              "|" + "---|" * 9]
     for r in summary["runs"]:
         lines.append(f"| {r['agent']} | {r['seed']} | {100 * r['success_rate']:.0f} | {r['steps']:.0f} | "

@@ -20,7 +20,8 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-COLOURS = {"dqn": "tab:blue", "ddqn": "tab:red", "d3qn": "tab:green", "DQN†": "tab:orange", "D3QN‡": "tab:purple"}
+COLOURS = {"dqn": "tab:blue", "ddqn": "tab:red", "d3qn": "tab:green", "DQN†": "tab:orange", "D3QN‡": "tab:purple",
+           "ppo": "tab:brown"}
 
 
 def read_episodes(workdir: str) -> dict[tuple[str, int], dict[str, np.ndarray]]:
@@ -139,4 +140,54 @@ def fig3_entropy_occurrence(traditional: Sequence[np.ndarray], uncertainty: Sequ
         ax.set_xlabel("training episode (env2)")
     axes[0].set_ylabel("entropy of Σ (nats)")
     fig.colorbar(im, ax=list(axes), label="log(1 + occurrences)")
+    return fig
+
+
+def read_chunks(workdir: str) -> dict[str, np.ndarray]:
+    """``chunks.csv`` of a workdir as float columns (empty cells: NaN), with ``env_steps_per_run``
+    (the column ``env_steps`` sums every run's) from ``config.json``'s seeds and agents."""
+    import json
+
+    with open(os.path.join(workdir, "chunks.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows]) for k in (rows[0] if rows else {})}
+    with open(os.path.join(workdir, "config.json")) as f:
+        cfg = json.load(f)
+    n_runs = cfg["seeds"] * len(str(cfg["agent"]).split(","))
+    if rows:
+        out["env_steps_per_run"] = out["env_steps"] / n_runs
+    return out
+
+
+def learning_curves(workdirs: dict[str, str], title: str = "", baseline: tuple[str, float] | None = None) -> Figure:
+    """Greedy success and return during training against env steps per run and wall-clock time, for
+    each ``label -> workdir``: the mean over seeds of the one greedy episode per run and chunk
+    (``--eval-every``), and the mean return of the chunk's training episodes (thin). ``baseline`` =
+    (label, return) draws a dashed reference on the return panels."""
+    fig = Figure(figsize=(10, 6))
+    axes = fig.subplots(2, 2, sharex="col")
+    for label, wd in workdirs.items():
+        c = read_chunks(wd)
+        if "chunk" not in c:
+            continue
+        colour = COLOURS.get(label, None)
+        for col, x in enumerate((c["env_steps_per_run"], c["wall_s"])):
+            sr = c["eval_success_rate"]
+            keep = ~np.isnan(sr)
+            axes[0, col].plot(x[keep], 100 * sr[keep], color=colour, lw=1.5, marker=".", label=label)
+            axes[1, col].plot(x[keep], c["eval_return"][keep], color=colour, lw=1.5, marker=".", label=f"{label}, greedy")
+            axes[1, col].plot(x, c["mean_return"], color=colour, lw=0.8, alpha=0.5, label=f"{label}, training episodes")
+    for col, name in enumerate(("env steps per run", "wall-clock time (s)")):
+        if baseline is not None:
+            axes[1, col].axhline(baseline[1], color="0.3", ls="--", lw=1.2, label=f"{baseline[0]}: {baseline[1]:.1f}")
+        axes[0, col].set_ylabel("greedy success (% of seeds)")
+        axes[1, col].set_ylabel("return per episode (R_F)")
+        axes[1, col].set_xlabel(name)
+        for ax in axes[:, col]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_ylim(-5, 105)
+    axes[0, 1].set_ylim(-5, 105)
+    axes[1, 1].legend(loc="lower right", fontsize=7)
+    fig.suptitle(title or "Learning curves: one greedy episode per run and chunk")
+    fig.tight_layout()
     return fig

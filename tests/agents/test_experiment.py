@@ -73,7 +73,8 @@ def test_workdir_contents(full_run):
     tags = {t for e in decoded for t in e["scalars"]}
     assert {"train/mean_return", "train/env_steps_per_s", "eval/eval_success_rate", "run0/return"} <= tags
     assert {json.dumps(sorted(os.listdir(work)))} == {json.dumps(sorted(
-        ["checkpoints", "chunks.csv", "config.json", "curves.png", "episodes.csv", "summary.json", "summary.md", "tb"]))}
+        ["checkpoints", "chunks.csv", "config.json", "curves.png", "episodes.csv", "learning.png", "summary.json",
+         "summary.md", "tb"]))}
 
 
 def read_events(path):
@@ -113,7 +114,7 @@ def test_tensorboard_resume_drops_the_redone_steps(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--agent", "ppo"], "--agent: unknown agent 'ppo'"),
+        (["--agent", "a2c"], "--agent: unknown agent 'a2c'"),
         (["--eta", "0.1"], "--eta only applies to --reward aug"),
         (["--eta", "0", "--reward", "aug"], "--eta must be a finite number > 0"),
         (["--init-from", "nowhere"], "--init-from 'nowhere': no checkpointed training run there"),

@@ -4,6 +4,7 @@ import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from activeslam.agents.dqn import DQN, dqn_config
 from activeslam.agents.envs import CartPole
@@ -126,3 +127,24 @@ def test_progress_reports_from_inside_a_chunk_change_no_number():
     # Episodes reported never decrease within a chunk and end at the chunk's count.
     per_run = np.asarray([eps for _, eps in ticks[:6]])
     assert (np.diff(per_run, axis=0) >= 0).all()
+
+
+def test_a_budget_of_env_steps_ends_runs_and_schedules_epsilon_by_steps():
+    over = dict(init="random", hidden=(16,), buffer_size=512, batch_size=16, learning_starts=32, target_update_period=50)
+    agent = DQN(dqn_config("d3qn", **over), ENV.num_actions)
+    cfg = TrainConfig(episodes=10**6, num_envs=4, chunk_steps=64, env_steps=1000, exploration_fraction=0.5)
+    trainer = Trainer(ENV, ENV.default_params, agent, cfg)
+    runs, _ = trainer.init(jnp.stack([jax.random.key(0), jax.random.key(1)]))
+    chunks = []
+    while not trainer.done(runs):
+        runs, logs = trainer.run_chunk(runs)
+        chunks.append(jax.device_get(logs))
+    # 250 lockstep steps of 4 envs reach 1,000 env steps; the run holds from then on.
+    np.testing.assert_array_equal(np.asarray(runs.env_steps), [1000, 1000])
+    active = np.concatenate([c.active for c in chunks], axis=1)
+    assert active.shape == (2, 256) and active[:, :250].all() and not active[:, 250:].any()
+    # ε falls linearly over the first half of the budget (500 env steps = 125 steps), then stays.
+    eps = np.concatenate([c.epsilon for c in chunks], axis=1)[0]
+    want = [float(linear_epsilon(4 * t, 1.0, 0.02, 500)) for t in range(250)]
+    np.testing.assert_allclose(eps[:250], want, rtol=1e-5)
+    assert eps[130:250] == pytest.approx(0.02, rel=1e-5)
