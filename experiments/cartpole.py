@@ -22,16 +22,19 @@ from experiments.cli import ArgumentParser
 
 CARTPOLE = dict(hidden=(128,), learning_rate=5e-4, buffer_size=50_000, batch_size=64, learning_starts=1_000,
                 target_update_period=200, init="random")
-# PPO: PureJaxRL's CartPole settings (8 envs here, 4 there), the defaults of PPOConfig otherwise.
-CARTPOLE_PPO = dict(num_envs=8, num_steps=128)
+# PPO: PureJaxRL's CartPole settings (8 envs here, 4 there; the step size annealed over the run's env
+# steps), the defaults of PPOConfig otherwise; a run is PPO_ENV_STEPS env steps per seed.
+CARTPOLE_PPO = dict(num_envs=8, num_steps=128, anneal_lr=True)
+PPO_ENV_STEPS = 2_000_000
 AGENTS = ("d3qn", "ppo")
 SOLVED = 475.0
 
 
 def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
-                   chunk_steps: int = 10_000, agent: str = "d3qn", **overrides) -> dict:
+                   chunk_steps: int = 10_000, agent: str = "d3qn", env_steps: int = 0, **overrides) -> dict:
     """Train D3QN (or PPO, ``agent="ppo"``) on CartPole-v1 for ``seeds`` vmapped seeds; returns
-    per-seed greedy returns.
+    per-seed greedy returns. ``env_steps`` > 0 sets each run's length in env steps instead of
+    ``episodes`` (the solved-at episode then counts every training episode).
 
     Returns ``{"returns": f32[seeds] mean greedy return of the final network, "solved": bool[seeds]
     (greedy mean >= 475), "solved_at": per seed the first training episode at which the mean of the
@@ -57,7 +60,7 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
         chunk_steps = settings["num_steps"] * max(1, chunk_steps // (settings["num_steps"] * num_envs))
         trainer = RolloutTrainer(env, env.default_params, learner,
                                  TrainConfig(episodes=episodes, num_envs=num_envs, chunk_steps=chunk_steps,
-                                             eval_episodes=eval_episodes, eval_steps=500))
+                                             eval_episodes=eval_episodes, eval_steps=500, env_steps=env_steps))
         settings["num_envs"] = num_envs
     else:
         settings = {**CARTPOLE, **overrides}
@@ -65,7 +68,7 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
         trainer = Trainer(env, env.default_params, learner,
                           TrainConfig(episodes=episodes, chunk_steps=chunk_steps,
                                       exploration_episodes=max(1, episodes // 5), eval_episodes=eval_episodes,
-                                      eval_steps=500))
+                                      eval_steps=500, env_steps=env_steps))
     t0 = time.time()
     runs, _ = trainer.init(jnp.stack([jax.random.key(seed + s) for s in range(seeds)]))
     history = [[] for _ in range(seeds)]
@@ -80,7 +83,7 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
     returns = ev["return"].mean(1)
     solved_at, best = [], []
     for h in history:
-        avg = moving_average(np.asarray(h[:episodes]), 100)[99:]  # full windows only
+        avg = moving_average(np.asarray(h if env_steps else h[:episodes]), 100)[99:]  # full windows only
         hit = np.nonzero(avg >= SOLVED)[0]
         solved_at.append(int(hit[0]) + 100 if hit.size else -1)
         best.append(float(avg.max()) if avg.size else float("nan"))
@@ -96,16 +99,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-episodes", type=int, default=100, help="greedy episodes per seed (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--agent", default="d3qn", choices=AGENTS, help="d3qn (one env per seed) or ppo (8 envs per seed, "
-                   "rollouts of 128 steps) (default d3qn)")
+                   f"rollouts of 128 steps, {PPO_ENV_STEPS:,} env steps per seed) (default d3qn)")
+    p.add_argument("--env-steps", type=int, default=None, help="each seed's length in env steps instead of --episodes "
+                   f"(default: {PPO_ENV_STEPS:,} for ppo; --episodes for d3qn)")
     args = p.parse_args(argv)
+    env_steps = args.env_steps if args.env_steps is not None else (PPO_ENV_STEPS if args.agent == "ppo" else 0)
+    if env_steps < 0:
+        print("error: --env-steps must be >= 1", file=sys.stderr)
+        return 2
     for name in ("seeds", "episodes", "eval_episodes"):
         if getattr(args, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
     from activeslam.runs.machine import machine_info
 
-    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed, agent=args.agent)
-    print(f"{args.agent.upper()} on CartPole-v1, {args.episodes} episodes x {args.seeds} seeds in {out['train_s']:.0f} s "
+    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed, agent=args.agent, env_steps=env_steps)
+    length = f"{env_steps:,} env steps" if env_steps else f"{args.episodes} episodes"
+    print(f"{args.agent.upper()} on CartPole-v1, {length} x {args.seeds} seeds in {out['train_s']:.0f} s "
           f"({machine_info()})")
     print(f"| seed | solved at episode (100-episode mean >= {SOLVED:.0f}) | best 100-episode mean | "
           f"final greedy return (mean of {args.eval_episodes}) | env steps |")

@@ -58,3 +58,13 @@ def test_d3qn_solves_cartpole():
     out = train_cartpole(seeds=4, episodes=600, eval_episodes=20)
     assert (out["solved_at"] >= 0).sum() >= 2, out
     assert out["best_avg100"].max() >= SOLVED
+
+
+@pytest.mark.slow
+def test_ppo_solves_cartpole():
+    """PPO, 8 envs per seed, 2 M env steps: the final greedy policy scores >= 475 in at least 4 of
+    5 seeds (``python -m experiments.cartpole --agent ppo --seeds 5`` measured 5 of 5, docs/LEARNERS.md)."""
+    from experiments.cartpole import PPO_ENV_STEPS, SOLVED, train_cartpole
+
+    out = train_cartpole(seeds=5, agent="ppo", env_steps=PPO_ENV_STEPS, eval_episodes=20)
+    assert int((out["returns"] >= SOLVED).sum()) >= 4, out["returns"]
