@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,soak,progress,processes} [--quick] [--docs]``.
+"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,ppo,soak,progress,processes} [--quick] [--docs]``.
 
 Prints a table and writes it, with the machine it ran on, as its own section (replaced in
 place) of ``runs/benchmarks/BENCHMARKS.md`` (``--out``), or of the project's
@@ -206,6 +206,40 @@ def learner_section(rows: list[dict], sb3: dict | None, machine: str, command: s
     return "\n".join(out)
 
 
+def ppo_section(r: dict | None, machine: str, command: str, note: str | None = None) -> str:
+    """docs/BENCHMARKS.md's ppo section: wall-clock to SB3 PPO's final return, both learners."""
+    out = ["## PPO: wall-clock to the same return (fused PPO vs Stable-Baselines3's PPO)", "",
+           f"Command: `{command}`  ", f"Machine: {machine}  ", f"Date: {datetime.date.today().isoformat()}", ""]
+    if r is None:
+        return "\n".join(out + [note or "SB3 reference not run."])
+    sb3, fused = r["sb3"], r["fused"]
+    steps = lambda v: "never" if v is None else f"{v:,}"  # noqa: E731
+    secs = lambda v: "never" if v is None else f"{v:,.0f}"  # noqa: E731
+    out += [
+        f"SB3 {sb3['sb3_version']}'s PPO with its defaults (`PPO(\"MlpPolicy\", env)`; PyTorch {sb3['torch_version']}, "
+        f"{sb3['threads']} thread) trains for {sb3['env_steps']:,} env steps on "
+        "an SB3 VecEnv (`make_vec_env`, one env) over the Gymnasium adapter, coverage off, as the fused trainer trains. "
+        f"Its final return, the mean of its last 100 training episodes, is the target: **{r['target']:.1f}**. "
+        f"The fused PPO (`--agent ppo --preset scaled`, one seed, {fused['num_envs']:,} envs) then trains until the mean "
+        "of its last 100 training episodes reaches the target. Each side's time counts from its learner's construction "
+        "(the fused side's compilation included) to the first episode end where its 100-episode mean reaches the target.",
+        "",
+        "| learner | envs | time to the target (s) | env steps to the target | total wall (s) | final 100-episode mean |",
+        "|---|---|---|---|---|---|",
+        f"| SB3 PPO | 1 | {secs(r['sb3_s'])} | {steps(r['sb3_env_steps_to'])} | {sb3['train_s']:,.0f} | "
+        f"{sb3['final_return']:.1f} |",
+        f"| fused PPO | {fused['num_envs']:,} | {secs(r['fused_s'])} | {steps(r['fused_env_steps_to'])} | "
+        f"{fused['train_s']:,.0f} (compile {fused['compile_s']:.0f}) | "
+        f"{sum(fused['episode_return'][-100:]) / max(1, len(fused['episode_return'][-100:])):.1f} |",
+        "",
+    ]
+    if r["ratio"] is None:
+        out.append("The fused PPO did not reach the target within its budget: no ratio.")
+    else:
+        out.append(f"Wall-clock to SB3 PPO's final return, SB3 / fused: **×{r['ratio']:,.1f}**, measured in this one run.")
+    return "\n".join(out)
+
+
 def soak_section(r: dict, machine: str, command: str) -> str:
     """The soak's section: memory at the start of the warm phase and at the end, and its slope."""
     return "\n".join([
@@ -331,8 +365,10 @@ def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
-    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "policies", "soak", "progress", "processes"],
-                        help="which benchmark to run (soak: 10 million env steps of the training loop, host and device "
+    parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "ppo", "policies", "soak", "progress",
+                                         "processes"],
+                        help="which benchmark to run (ppo: wall-clock to Stable-Baselines3 PPO's final return, its defaults "
+                        "and 2 M env steps, the fused PPO against it; soak: 10 million env steps of the training loop, host and device "
                         "memory sampled; progress: the default training run with and without its progress bar; processes: "
                         "training in 1 process and in 2 with jax.distributed; policies: the decision latency of every policy, "
                         "one environment and batched, beside a DQN forward pass)")
@@ -387,6 +423,19 @@ def main(argv: list[str] | None = None) -> int:
             sb3 = None
             print(note)
         text = learner_section(rows, sb3, machine, command, note)
+    elif args.what == "ppo":
+        from activeslam.bench.sb3_reference import ppo_wall_clock_ratio, sb3_missing
+
+        machine = machine_info()
+        note = sb3_missing()
+        if note is not None:
+            print(note)
+            r = None
+        elif args.quick:
+            r = ppo_wall_clock_ratio(args.map, sb3_env_steps=4_096, fused_env_steps=4_096 * 20)
+        else:
+            r = ppo_wall_clock_ratio(args.map)
+        text = ppo_section(r, machine, command, note)
     elif args.what == "policies":
         from activeslam.bench.policies import benchmark_policies
 

@@ -1,16 +1,20 @@
-"""The learner on CartPole-v1: ``python -m experiments.cartpole [--seeds K] [--episodes N]``.
+"""The learner on CartPole-v1: ``python -m experiments.cartpole [--agent d3qn|ppo] [--seeds K]``.
 
 A sanity check that the fused trainer is environment-agnostic: the same D3QN (dueling network,
 double-Q target, proportional PER, RMSProp, hard target updates) that drives the lidar robot,
 trained on the pure-JAX CartPole-v1 (:mod:`activeslam.agents.envs.cartpole`), several seeds
 vmapped in one program. CartPole counts as solved at a mean return of 475 (of 500) over
-100 episodes; we report the greedy return over ``--eval-episodes`` episodes per seed.
+100 episodes; we report Gym's criterion on the training episodes and the final greedy return
+over ``--eval-episodes`` episodes per seed.
 
 Only the problem-size hyper-parameters differ from the paper's Table 2 (CartPole needs no
-100-beam input and learns on a shorter horizon): 128 units per stream, learning rate 5e-4,
-target copy every 200 updates, a 50 000-item replay, ε over the first 20 % of the episodes,
-random initialisation; MSE loss, PER, β annealing as in the paper. See :data:`CARTPOLE`.
-``--agent ppo`` trains PPO instead (:data:`CARTPOLE_PPO`: 8 envs per seed, rollouts of 128 steps).
+100-beam input and learns on a shorter horizon): 128 units per stream, learning rate 5e-4
+falling linearly to 0 over the run, target copy every 200 updates, a 50 000-item replay,
+random initialisation; MSE loss, PER, β annealing as in the paper. A run is
+:data:`D3QN_ENV_STEPS` env steps per seed, ε over their first 10 % (see :data:`CARTPOLE`);
+``--episodes N`` counts episodes instead (ε over the first 20 %).
+``--agent ppo`` trains PPO instead (:data:`CARTPOLE_PPO`: 8 envs per seed, rollouts of 128 steps,
+:data:`PPO_ENV_STEPS` env steps per seed).
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ import time
 from experiments.cli import ArgumentParser
 
 CARTPOLE = dict(hidden=(128,), learning_rate=5e-4, buffer_size=50_000, batch_size=64, learning_starts=1_000,
-                target_update_period=200, init="random")
+                target_update_period=200, init="random", anneal_lr=True)
+D3QN_ENV_STEPS = 500_000
 # PPO: PureJaxRL's CartPole settings (8 envs here, 4 there; the step size annealed over the run's env
 # steps), the defaults of PPOConfig otherwise; a run is PPO_ENV_STEPS env steps per seed.
 CARTPOLE_PPO = dict(num_envs=8, num_steps=128, anneal_lr=True)
@@ -31,10 +36,11 @@ SOLVED = 475.0
 
 
 def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
-                   chunk_steps: int = 10_000, agent: str = "d3qn", env_steps: int = 0, **overrides) -> dict:
+                   chunk_steps: int = 10_000, agent: str = "d3qn", env_steps: int | None = None, **overrides) -> dict:
     """Train D3QN (or PPO, ``agent="ppo"``) on CartPole-v1 for ``seeds`` vmapped seeds; returns
-    per-seed greedy returns. ``env_steps`` > 0 sets each run's length in env steps instead of
-    ``episodes`` (the solved-at episode then counts every training episode).
+    per-seed greedy returns. Each run's length is ``env_steps`` env steps (None: the agent's
+    default, :data:`D3QN_ENV_STEPS` or :data:`PPO_ENV_STEPS`), or ``episodes`` episodes when
+    ``env_steps`` is 0. ``overrides`` replace :data:`CARTPOLE` (or :data:`CARTPOLE_PPO`) values.
 
     Returns ``{"returns": f32[seeds] mean greedy return of the final network, "solved": bool[seeds]
     (greedy mean >= 475), "solved_at": per seed the first training episode at which the mean of the
@@ -51,8 +57,9 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
     from activeslam.agents.trainer import RolloutTrainer
     from activeslam.viz.training import moving_average
 
+    if env_steps is None:
+        env_steps = PPO_ENV_STEPS if agent == "ppo" else D3QN_ENV_STEPS
     env = CartPole()
-    num_envs = 1
     if agent == "ppo":
         settings = {**CARTPOLE_PPO, **overrides}
         num_envs = settings.pop("num_envs")
@@ -61,14 +68,15 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
         trainer = RolloutTrainer(env, env.default_params, learner,
                                  TrainConfig(episodes=episodes, num_envs=num_envs, chunk_steps=chunk_steps,
                                              eval_episodes=eval_episodes, eval_steps=500, env_steps=env_steps))
-        settings["num_envs"] = num_envs
     else:
         settings = {**CARTPOLE, **overrides}
+        num_envs = settings.pop("num_envs", 1)
         learner = DQN(dqn_config("d3qn", **settings), env.num_actions)
         trainer = Trainer(env, env.default_params, learner,
-                          TrainConfig(episodes=episodes, chunk_steps=chunk_steps,
+                          TrainConfig(episodes=episodes, num_envs=num_envs, chunk_steps=chunk_steps,
                                       exploration_episodes=max(1, episodes // 5), eval_episodes=eval_episodes,
                                       eval_steps=500, env_steps=env_steps))
+    settings["num_envs"] = num_envs
     t0 = time.time()
     runs, _ = trainer.init(jnp.stack([jax.random.key(seed + s) for s in range(seeds)]))
     history = [[] for _ in range(seeds)]
@@ -94,27 +102,35 @@ def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100
 
 def main(argv: list[str] | None = None) -> int:
     p = ArgumentParser(prog="python -m experiments.cartpole", description=__doc__.split("\n\n")[0])
-    p.add_argument("--seeds", type=int, default=4, help="seeds trained side by side (default 4)")
-    p.add_argument("--episodes", type=int, default=600, help="training episodes per seed (default 600)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds trained side by side (default 5)")
+    p.add_argument("--episodes", type=int, default=None, help="each seed's length in training episodes instead of "
+                   "env steps")
     p.add_argument("--eval-episodes", type=int, default=100, help="greedy episodes per seed (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--agent", default="d3qn", choices=AGENTS, help="d3qn (one env per seed) or ppo (8 envs per seed, "
                    f"rollouts of 128 steps, {PPO_ENV_STEPS:,} env steps per seed) (default d3qn)")
-    p.add_argument("--env-steps", type=int, default=None, help="each seed's length in env steps instead of --episodes "
-                   f"(default: {PPO_ENV_STEPS:,} for ppo; --episodes for d3qn)")
+    p.add_argument("--env-steps", type=int, default=None, help="each seed's length in env steps (default: "
+                   f"{D3QN_ENV_STEPS:,} for d3qn, {PPO_ENV_STEPS:,} for ppo)")
     args = p.parse_args(argv)
-    env_steps = args.env_steps if args.env_steps is not None else (PPO_ENV_STEPS if args.agent == "ppo" else 0)
-    if env_steps < 0:
-        print("error: --env-steps must be >= 1", file=sys.stderr)
+    if args.env_steps is not None and args.episodes is not None:
+        print("error: give --env-steps or --episodes, not both", file=sys.stderr)
         return 2
+    if args.episodes is not None:
+        env_steps, episodes = 0, args.episodes
+    else:
+        env_steps = args.env_steps if args.env_steps is not None else (PPO_ENV_STEPS if args.agent == "ppo" else D3QN_ENV_STEPS)
+        episodes = 1
+        if env_steps < 1:
+            print("error: --env-steps must be >= 1", file=sys.stderr)
+            return 2
     for name in ("seeds", "episodes", "eval_episodes"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
     from activeslam.runs.machine import machine_info
 
-    out = train_cartpole(args.seeds, args.episodes, args.eval_episodes, args.seed, agent=args.agent, env_steps=env_steps)
-    length = f"{env_steps:,} env steps" if env_steps else f"{args.episodes} episodes"
+    out = train_cartpole(args.seeds, episodes, args.eval_episodes, args.seed, agent=args.agent, env_steps=env_steps)
+    length = f"{env_steps:,} env steps" if env_steps else f"{episodes} episodes"
     print(f"{args.agent.upper()} on CartPole-v1, {length} x {args.seeds} seeds in {out['train_s']:.0f} s "
           f"({machine_info()})")
     print(f"| seed | solved at episode (100-episode mean >= {SOLVED:.0f}) | best 100-episode mean | "

@@ -47,7 +47,7 @@ from activeslam.agents.replay import (
     replay_sample,
     replay_update_priorities,
 )
-from activeslam.agents.schedules import linear_beta
+from activeslam.agents.schedules import annealed_step_size, linear_beta
 from activeslam.agents.types import Transition
 
 AGENTS = ("dqn", "ddqn", "d3qn")
@@ -79,6 +79,8 @@ class DQNConfig:
         ``init="heuristic"``. Without it, RL in the first, ε ≈ 1 episodes undoes the
         initialisation and the greedy policy swings between driving well and crashing
         (docs/LEARNERS.md).
+      anneal_lr: the step size falls linearly to 0 over the run (its episodes, or its env steps
+        with an env-step budget), as CleanRL anneals its learners; off in the paper's Table 2.
     """
 
     network: str = "mlp"
@@ -103,6 +105,7 @@ class DQNConfig:
     init: str = "heuristic"
     pretrain: PretrainConfig = PretrainConfig()
     demo_margin_weight: float = 1.0
+    anneal_lr: bool = False
 
     def __post_init__(self):
         if self.network not in ("mlp", "dueling"):
@@ -302,9 +305,12 @@ class DQN:
             )
         return loss, (td, q_taken.mean())
 
-    def update(self, state: DQNState, key: jax.Array, beta: jnp.ndarray, active: jnp.ndarray) -> tuple[DQNState, dict]:
-        """One minibatch update (a no-op where ``active`` is False)."""
+    def update(self, state: DQNState, key: jax.Array, beta: jnp.ndarray, active: jnp.ndarray,
+               progress: jnp.ndarray | float = 0.0) -> tuple[DQNState, dict]:
+        """One minibatch update (a no-op where ``active`` is False); ``progress`` is the fraction of
+        the run done (for ``anneal_lr``)."""
         cfg = self.config
+        lr = annealed_step_size(state.hyper.learning_rate, progress) if cfg.anneal_lr else state.hyper.learning_rate
         k_sample, k_demo = jax.random.split(key)
         indices, batch, weights = replay_sample(cfg.replay, state.replay, k_sample, cfg.batch_size, beta)
         demo = None
@@ -315,7 +321,7 @@ class DQN:
             state.params, state.target_params, batch, weights, state.hyper, demo
         )
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
-        params = optax.apply_updates(state.params, jax.tree.map(lambda u: state.hyper.learning_rate * u, updates))
+        params = optax.apply_updates(state.params, jax.tree.map(lambda u: lr * u, updates))
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(active, n, o), new, old)  # noqa: E731
         params, opt_state = keep(params, state.params), keep(opt_state, state.opt_state)
         n_updates = state.updates + active.astype(jnp.int32)
@@ -335,10 +341,10 @@ class DQN:
         can_learn = active & (state.replay.size >= max(cfg.learning_starts, 1))
         beta = linear_beta(progress, cfg.per_beta_start, cfg.per_beta_end)
         if cfg.updates_per_step == 1:
-            return self.update(state, key, beta, can_learn)
+            return self.update(state, key, beta, can_learn, progress)
 
         def body(s, k):
-            s, m = self.update(s, k, beta, can_learn)
+            s, m = self.update(s, k, beta, can_learn, progress)
             return s, m
 
         state, metrics = jax.lax.scan(body, state, jax.random.split(key, cfg.updates_per_step))

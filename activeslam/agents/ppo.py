@@ -36,6 +36,7 @@ from flax import struct
 from activeslam.agents.dqn import _check_same_shapes
 from activeslam.agents.losses import clipped_surrogate, gae, value_loss
 from activeslam.agents.networks import actor_critic
+from activeslam.agents.schedules import annealed_step_size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,7 +235,7 @@ class PPO:
         cfg = self.config
         lr = state.hyper.learning_rate
         if cfg.anneal_lr:
-            lr = lr * jnp.clip(1.0 - jnp.asarray(progress, jnp.float32), 0.0, 1.0)
+            lr = annealed_step_size(lr, progress)
         adv, returns = gae(rollout.reward, rollout.value, rollout.next_value, rollout.terminated, rollout.done,
                            state.hyper.gamma, state.hyper.gae_lambda)
         flat = lambda x: x.reshape((-1,) + x.shape[2:])  # noqa: E731  [T, E, ...] -> [T*E, ...]

@@ -25,6 +25,8 @@ import importlib.util
 import os
 import time
 
+import numpy as np
+
 #: The optional extra that brings in SB3 and PyTorch (pyproject.toml).
 EXTRA = "bench"
 
@@ -169,3 +171,137 @@ def benchmark_sb3_dqn(
         "sb3_version": stable_baselines3.__version__,
         "torch_version": torch.__version__,
     }
+
+
+def _first_reach(times: list[float], steps: list[int], returns: list[float], target: float, window: int = 100):
+    """(seconds, env steps) at the first episode end where the mean of the last ``window``
+    episode returns (fewer at the start: all so far, as SB3's ``ep_rew_mean``) reaches
+    ``target``; (None, None) if it never does."""
+    r = np.asarray(returns, dtype=np.float64)
+    if r.size == 0:
+        return None, None
+    total = np.concatenate([[0.0], np.cumsum(r)])
+    ends = np.arange(1, r.size + 1)
+    means = (total[ends] - total[np.maximum(0, ends - window)]) / np.minimum(ends, window)
+    hit = np.nonzero(means >= target - 1e-6 * max(1.0, abs(target)))[0]  # the summation order's rounding
+    return (float(times[hit[0]]), int(steps[hit[0]])) if hit.size else (None, None)
+
+
+def sb3_ppo_curve(map: str = "env1", *, env_steps: int = 2_000_000, threads: int = 1, seed: int = 0) -> dict:
+    """Train SB3's PPO with its defaults (``PPO("MlpPolicy", env)``: 2,048-step rollouts,
+    minibatches of 64, 10 epochs, lr 3e-4, two 64-unit tanh layers per head, observations
+    unscaled) for ``env_steps`` on an SB3 VecEnv (``make_vec_env``, one env, SB3's default)
+    over the Gymnasium adapter in ``map`` (coverage off, as the fused trainer trains).
+
+    Returns ``episode_s`` (seconds from the model's construction at each episode's end),
+    ``episode_env_steps``, ``episode_return`` (lists, one entry per finished episode),
+    ``final_return`` (the mean of the last 100 episode returns: SB3's ``ep_rew_mean`` at the
+    end), ``env_steps`` (trained), ``train_s``, ``threads``, ``sb3_version``, ``torch_version``.
+    """
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from activeslam.task.gym_adapter import ENV_ID
+
+    if env_steps < 1:
+        raise ValueError(f"env_steps must be >= 1, got {env_steps}")
+    curve = {"episode_s": [], "episode_env_steps": [], "episode_return": []}
+
+    class Record(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:  # the Monitor wrapper's summary at an episode's end
+                    curve["episode_s"].append(time.perf_counter() - t0)
+                    curve["episode_env_steps"].append(int(self.num_timesteps))
+                    curve["episode_return"].append(float(info["episode"]["r"]))
+            return True
+
+    previous_threads = torch.get_num_threads()
+    n_threads = max(1, min(int(threads), os.cpu_count() or 1))
+    torch.set_num_threads(n_threads)
+    try:
+        t0 = time.perf_counter()
+        env = make_vec_env(ENV_ID, n_envs=1, seed=seed, env_kwargs=dict(map=map, coverage=False))
+        model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+        model.learn(total_timesteps=env_steps, callback=Record())
+        train_s = time.perf_counter() - t0
+        env.close()
+    finally:
+        torch.set_num_threads(previous_threads)
+    returns = curve["episode_return"]
+    return {**curve, "final_return": float(np.mean(returns[-100:])) if returns else float("nan"),
+            "env_steps": int(model.num_timesteps), "train_s": train_s, "threads": n_threads, "sb3_version": stable_baselines3.__version__,
+            "torch_version": torch.__version__}
+
+
+def fused_ppo_curve(map: str = "env1", *, env_steps: int = 3_000_000, target: float | None = None,
+                    chunk_steps: int = 20, seed: int = 0) -> dict:
+    """Train the fused PPO of ``python -m experiments.train --agent ppo --preset scaled`` (one
+    seed, 4,096 envs) for ``env_steps`` in ``map``, timing every chunk from the trainer's
+    construction (compilation included); a chunk of ``chunk_steps`` lockstep steps (20: one
+    rollout and its update) is the timing's resolution. With ``target``, stops at the first chunk end where
+    the mean of the last 100 finished training episodes reaches it.
+
+    Returns ``episode_s`` (the wall time of the chunk in which each episode ended),
+    ``episode_env_steps``, ``episode_return``, ``compile_s`` (the first chunk, compiling
+    included), ``train_s``, ``num_envs``.
+    """
+    import jax
+
+    from activeslam.agents.trainer import episodes_from_logs
+    from activeslam.runs.build import build
+    from activeslam.runs.config import ExperimentConfig
+
+    t0 = time.perf_counter()
+    config = ExperimentConfig(agent="ppo", preset="scaled", map=map, seeds=1, seed=seed, env_steps=env_steps,
+                              chunk_steps=chunk_steps)
+    trainer, keys, hypers, _ = build(config)
+    runs, _ = trainer.init(keys, hypers)
+    curve = {"episode_s": [], "episode_env_steps": [], "episode_return": []}
+    compile_s = None
+    while not trainer.done(runs):
+        before = np.asarray(runs.env_steps)
+        runs, logs = trainer.run_chunk(runs)
+        episodes = episodes_from_logs(logs, before, trainer.config.num_envs)[0]
+        now = time.perf_counter() - t0  # the logs are on the host: the chunk has finished
+        compile_s = now if compile_s is None else compile_s
+        curve["episode_s"].extend([now] * len(episodes["return"]))
+        curve["episode_env_steps"].extend(episodes["env_steps"].tolist())
+        curve["episode_return"].extend(episodes["return"].tolist())
+        if target is not None and len(curve["episode_return"]) >= 100 and \
+                np.mean(curve["episode_return"][-100:]) >= target:
+            break
+    jax.block_until_ready(runs)
+    return {**curve, "compile_s": compile_s, "train_s": time.perf_counter() - t0,
+            "num_envs": trainer.config.num_envs}
+
+
+def ppo_wall_clock_ratio(map: str = "env1", *, sb3_env_steps: int = 2_000_000, fused_env_steps: int = 3_000_000,
+                         threads: int = 1, seed: int = 0) -> dict:
+    """Wall-clock to SB3 PPO's final return, SB3 against the fused PPO, measured in one call.
+
+    SB3's PPO trains first (:func:`sb3_ppo_curve`, its defaults, ``sb3_env_steps``); its
+    final return (the mean of its last 100 training episodes) is the target. The fused PPO
+    (:func:`fused_ppo_curve`) then trains until the mean of its last 100 training episodes
+    reaches the target (or ``fused_env_steps`` run out). Each side's time to the target is
+    the first episode end where its 100-episode mean reaches it, from the learner's
+    construction (the fused side's compilation included).
+
+    Returns ``target``, ``sb3`` and ``fused`` (the curves), ``sb3_s`` / ``fused_s`` and
+    ``sb3_env_steps_to`` / ``fused_env_steps_to`` (time and env steps to the target; None
+    if never), and ``ratio`` (``sb3_s / fused_s``; None if the fused PPO never reached it).
+    """
+    sb3 = sb3_ppo_curve(map, env_steps=sb3_env_steps, threads=threads, seed=seed)
+    target = sb3["final_return"]
+    fused = fused_ppo_curve(map, env_steps=fused_env_steps, target=target, seed=seed)
+    sb3_s, sb3_to = _first_reach(sb3["episode_s"], sb3["episode_env_steps"], sb3["episode_return"], target)
+    fused_s, fused_to = _first_reach(fused["episode_s"], fused["episode_env_steps"], fused["episode_return"], target)
+    return {"target": target, "sb3": sb3, "fused": fused, "sb3_s": sb3_s, "fused_s": fused_s,
+            "sb3_env_steps_to": sb3_to, "fused_env_steps_to": fused_to,
+            "ratio": (sb3_s / fused_s) if fused_s else None}

@@ -68,3 +68,38 @@ def test_sections_go_to_runs_unless_docs_and_are_replaced_in_place(tmp_path):
     assert "old env" not in text and text.count("<!-- env:start -->") == 1
     assert text.index("new env") < text.index("slam table")  # replaced where it stood
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_first_reach_uses_the_trailing_100_episode_mean():
+    from activeslam.bench.sb3_reference import _first_reach
+
+    times = [float(i) for i in range(250)]
+    steps = [10 * i for i in range(250)]
+    returns = [0.0] * 150 + [100.0] * 100  # the trailing mean passes 50 at episode 200 (index 199)
+    assert _first_reach(times, steps, returns, 50.0) == (199.0, 1990)
+    assert _first_reach(times, steps, returns, 100.0) == (249.0, 2490)  # exactly at the end: reached
+    assert _first_reach(times, steps, returns, 100.5) == (None, None)
+    assert _first_reach(times[:3], steps[:3], [1.0, 5.0, 0.0], 3.0) == (1.0, 10)  # fewer than 100: all so far
+    assert _first_reach([], [], [], 0.0) == (None, None)
+
+
+def _ppo_result(fused_s):
+    sb3 = {"sb3_version": "2.9.2", "torch_version": "2.13.0+cpu", "threads": 1, "env_steps": 2_000_000,
+           "train_s": 1_800.0, "final_return": 250.0}
+    fused = {"num_envs": 4096, "train_s": 60.0, "compile_s": 12.0, "episode_return": [240.0, 260.0]}
+    return {"target": 250.0, "sb3": sb3, "fused": fused, "sb3_s": 1_500.0, "fused_s": fused_s,
+            "sb3_env_steps_to": 1_700_000, "fused_env_steps_to": None if fused_s is None else 900_000,
+            "ratio": None if fused_s is None else 1_500.0 / fused_s}
+
+
+def test_ppo_section_states_the_ratio_or_that_there_is_none():
+    from experiments.benchmark import ppo_section
+
+    text = ppo_section(_ppo_result(50.0), "test machine", "python -m experiments.benchmark ppo")
+    assert "| SB3 PPO | 1 | 1,500 | 1,700,000 | 1,800 | 250.0 |" in text
+    assert "| fused PPO | 4,096 | 50 | 900,000 | 60 (compile 12) | 250.0 |" in text
+    assert "SB3 / fused: **×30.0**" in text and "2,000,000 env steps" in text and "**250.0**" in text
+    never = ppo_section(_ppo_result(None), "m", "cmd")
+    assert "| fused PPO | 4,096 | never | never |" in never and "no ratio" in never and "×" not in never
+    note = "torch not installed"
+    assert note in ppo_section(None, "m", "cmd", note)

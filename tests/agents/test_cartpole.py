@@ -48,16 +48,29 @@ def test_reset_termination_and_time_limit():
     assert bool(truncated) and not bool(terminated)
 
 
+def test_cli_takes_one_length_and_rejects_bad_ones(capsys):
+    from experiments.cartpole import main
+
+    assert main(["--episodes", "5", "--env-steps", "1000"]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["--env-steps", "0"]) == 2
+    assert main(["--episodes", "0"]) == 2
+    assert main(["--seeds", "0"]) == 2
+    assert "must be >= 1" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_d3qn_solves_cartpole():
-    """The lidar robot's D3QN (dueling, double-Q, PER, RMSProp) on CartPole-v1: Gym's solved
-    criterion (a 100-episode mean return >= 475 during training) in most seeds (`python -m
-    experiments.cartpole` measured 3 of 4, docs/LEARNERS.md)."""
+    """The lidar robot's D3QN (dueling, double-Q, PER, RMSProp) on CartPole-v1 with the defaults of
+    ``python -m experiments.cartpole`` (500,000 env steps per seed, the step size annealed): Gym's
+    criterion (a 100-episode training mean >= 475) and a final greedy mean >= 475 in at least 4 of 5
+    seeds (measured on seeds 0-9: Gym's criterion in 10 of 10, the final greedy policy in 9 of 10,
+    docs/LEARNERS.md)."""
     from experiments.cartpole import SOLVED, train_cartpole
 
-    out = train_cartpole(seeds=4, episodes=600, eval_episodes=20)
-    assert (out["solved_at"] >= 0).sum() >= 2, out
-    assert out["best_avg100"].max() >= SOLVED
+    out = train_cartpole(seeds=5, eval_episodes=20)
+    assert int((out["solved_at"] >= 0).sum()) >= 4, out
+    assert int((out["returns"] >= SOLVED).sum()) >= 4, out["returns"]
 
 
 @pytest.mark.slow

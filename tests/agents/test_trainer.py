@@ -148,3 +148,29 @@ def test_a_budget_of_env_steps_ends_runs_and_schedules_epsilon_by_steps():
     want = [float(linear_epsilon(4 * t, 1.0, 0.02, 500)) for t in range(250)]
     np.testing.assert_allclose(eps[:250], want, rtol=1e-5)
     assert eps[130:250] == pytest.approx(0.02, rel=1e-5)
+
+
+def test_an_annealed_step_size_scales_each_update_by_the_run_left():
+    """``anneal_lr``: the update at progress p moves the parameters (1 - p) times as far as the
+    un-annealed one (RMSProp's direction does not depend on the step size), and not at all at
+    p = 1; without it, progress changes nothing."""
+    over = dict(init="random", hidden=(16,), buffer_size=64, batch_size=16, learning_starts=16, prioritized=False)
+    trainer = small_trainer("d3qn", chunk_steps=40, **over)
+    runs, _ = trainer.init(jnp.stack([jax.random.key(0)]))
+    runs, _ = trainer.run_chunk(runs)  # fills the replay
+    state = jax.tree.map(lambda x: x[0], runs.agent)
+    key = jax.random.key(7)
+
+    def moved(agent, progress):
+        new, _ = agent.update(state, key, jnp.float32(0.4), jnp.bool_(True), jnp.float32(progress))
+        return jax.tree.map(lambda a, b: np.asarray(a - b), new.params, state.params)
+
+    plain = trainer.agent
+    annealed = DQN(dqn_config("d3qn", **dict(over, hidden=(16,), target_update_period=50, anneal_lr=True)),
+                   ENV.num_actions)
+    full = moved(plain, 0.0)
+    assert max(float(np.abs(x).max()) for x in jax.tree.leaves(full)) > 0
+    chex.assert_trees_all_close(moved(plain, 0.75), full)
+    chex.assert_trees_all_close(moved(annealed, 0.0), full)
+    chex.assert_trees_all_close(moved(annealed, 0.75), jax.tree.map(lambda x: 0.25 * x, full), rtol=1e-5, atol=1e-7)
+    chex.assert_trees_all_close(moved(annealed, 1.0), jax.tree.map(np.zeros_like, full))
