@@ -431,10 +431,13 @@ def main(argv: list[str] | None = None) -> int:
         if note is not None:
             print(note)
             r = None
-        elif args.quick:
-            r = ppo_wall_clock_ratio(args.map, sb3_env_steps=4_096, fused_env_steps=4_096 * 20)
         else:
-            r = ppo_wall_clock_ratio(args.map)
+            raw = (DOC.parent / "figures" if args.docs else pathlib.Path(args.out).parent) / "ppo_reference.json"
+            if args.quick:
+                r = ppo_wall_clock_ratio(args.map, sb3_env_steps=4_096, fused_env_steps=4_096 * 20)
+            else:
+                r = ppo_wall_clock_ratio(args.map, save_to=raw)
+                print(f"raw curves in {raw}")
         text = ppo_section(r, machine, command, note)
     elif args.what == "policies":
         from activeslam.bench.policies import benchmark_policies

@@ -175,16 +175,18 @@ def benchmark_sb3_dqn(
 
 def _first_reach(times: list[float], steps: list[int], returns: list[float], target: float, window: int = 100):
     """(seconds, env steps) at the first episode end where the mean of the last ``window``
-    episode returns (fewer at the start: all so far, as SB3's ``ep_rew_mean``) reaches
-    ``target``; (None, None) if it never does."""
+    episode returns reaches ``target``, counting full windows only (an early lucky episode
+    is not a learned return); (None, None) if it never does."""
     r = np.asarray(returns, dtype=np.float64)
-    if r.size == 0:
+    if r.size < window:
         return None, None
     total = np.concatenate([[0.0], np.cumsum(r)])
-    ends = np.arange(1, r.size + 1)
-    means = (total[ends] - total[np.maximum(0, ends - window)]) / np.minimum(ends, window)
+    means = (total[window:] - total[:-window]) / window  # means[i]: episodes i .. i + window - 1
     hit = np.nonzero(means >= target - 1e-6 * max(1.0, abs(target)))[0]  # the summation order's rounding
-    return (float(times[hit[0]]), int(steps[hit[0]])) if hit.size else (None, None)
+    if not hit.size:
+        return None, None
+    end = int(hit[0]) + window - 1
+    return float(times[end]), int(steps[end])
 
 
 def sb3_ppo_curve(map: str = "env1", *, env_steps: int = 2_000_000, threads: int = 1, seed: int = 0) -> dict:
@@ -211,9 +213,6 @@ def sb3_ppo_curve(map: str = "env1", *, env_steps: int = 2_000_000, threads: int
     curve = {"episode_s": [], "episode_env_steps": [], "episode_return": []}
 
     class Record(BaseCallback):
-        def _on_training_start(self) -> None:
-            self.t0 = time.perf_counter()
-
         def _on_step(self) -> bool:
             for info in self.locals["infos"]:
                 if "episode" in info:  # the Monitor wrapper's summary at an episode's end
@@ -282,8 +281,8 @@ def fused_ppo_curve(map: str = "env1", *, env_steps: int = 3_000_000, target: fl
             "num_envs": trainer.config.num_envs}
 
 
-def ppo_wall_clock_ratio(map: str = "env1", *, sb3_env_steps: int = 2_000_000, fused_env_steps: int = 3_000_000,
-                         threads: int = 1, seed: int = 0) -> dict:
+def ppo_wall_clock_ratio(map: str = "env1", *, sb3_env_steps: int = 2_000_000, fused_env_steps: int = 20_000_000,
+                         threads: int = 1, seed: int = 0, save_to: str | os.PathLike | None = None) -> dict:
     """Wall-clock to SB3 PPO's final return, SB3 against the fused PPO, measured in one call.
 
     SB3's PPO trains first (:func:`sb3_ppo_curve`, its defaults, ``sb3_env_steps``); its
@@ -296,12 +295,26 @@ def ppo_wall_clock_ratio(map: str = "env1", *, sb3_env_steps: int = 2_000_000, f
     Returns ``target``, ``sb3`` and ``fused`` (the curves), ``sb3_s`` / ``fused_s`` and
     ``sb3_env_steps_to`` / ``fused_env_steps_to`` (time and env steps to the target; None
     if never), and ``ratio`` (``sb3_s / fused_s``; None if the fused PPO never reached it).
+    With ``save_to``, SB3's curve is written there as JSON as soon as it is in (an hour of
+    training is not lost if the fused half fails), and the whole result at the end.
     """
+    import json
+    import pathlib
+
+    def save(result: dict) -> None:
+        if save_to is not None:
+            path = pathlib.Path(save_to)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(result))
+
     sb3 = sb3_ppo_curve(map, env_steps=sb3_env_steps, threads=threads, seed=seed)
+    save({"sb3": sb3})
     target = sb3["final_return"]
     fused = fused_ppo_curve(map, env_steps=fused_env_steps, target=target, seed=seed)
     sb3_s, sb3_to = _first_reach(sb3["episode_s"], sb3["episode_env_steps"], sb3["episode_return"], target)
     fused_s, fused_to = _first_reach(fused["episode_s"], fused["episode_env_steps"], fused["episode_return"], target)
-    return {"target": target, "sb3": sb3, "fused": fused, "sb3_s": sb3_s, "fused_s": fused_s,
-            "sb3_env_steps_to": sb3_to, "fused_env_steps_to": fused_to,
-            "ratio": (sb3_s / fused_s) if fused_s else None}
+    result = {"target": target, "sb3": sb3, "fused": fused, "sb3_s": sb3_s, "fused_s": fused_s,
+              "sb3_env_steps_to": sb3_to, "fused_env_steps_to": fused_to,
+              "ratio": (sb3_s / fused_s) if fused_s else None}
+    save(result)
+    return result

@@ -79,7 +79,8 @@ def test_first_reach_uses_the_trailing_100_episode_mean():
     assert _first_reach(times, steps, returns, 50.0) == (199.0, 1990)
     assert _first_reach(times, steps, returns, 100.0) == (249.0, 2490)  # exactly at the end: reached
     assert _first_reach(times, steps, returns, 100.5) == (None, None)
-    assert _first_reach(times[:3], steps[:3], [1.0, 5.0, 0.0], 3.0) == (1.0, 10)  # fewer than 100: all so far
+    assert _first_reach(times[:99], steps[:99], [500.0] * 99, 3.0) == (None, None)  # no full window yet
+    assert _first_reach(times, steps, [500.0] + [0.0] * 249, 3.0) == (99.0, 990)  # one lucky episode, in its window
     assert _first_reach([], [], [], 0.0) == (None, None)
 
 
