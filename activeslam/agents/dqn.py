@@ -48,7 +48,7 @@ from activeslam.agents.replay import (
     replay_update_priorities,
 )
 from activeslam.agents.schedules import annealed_step_size, linear_beta
-from activeslam.agents.types import Transition
+from activeslam.agents.types import Transition, check_same_shapes
 
 AGENTS = ("dqn", "ddqn", "d3qn")
 
@@ -183,13 +183,6 @@ class DQNState:
     demo_action: jnp.ndarray | None = None
 
 
-def _check_same_shapes(mine: Any, theirs: Any) -> None:
-    a = jax.tree.map(lambda x: tuple(x.shape), mine)
-    b = jax.tree.map(lambda x: tuple(x.shape), theirs)
-    if jax.tree.structure(mine) != jax.tree.structure(theirs) or a != b:
-        raise ValueError("cannot start from a network of other shapes (another agent or widths)")
-
-
 class DQN:
     """A deep Q-learner (DQN, DDQN or D3QN), environment-agnostic.
 
@@ -261,7 +254,7 @@ class DQN:
         θ, θ* and the RMSProp statistics, so training goes on as it was; the replay, the update
         counter and the hyper-parameters stay ``state``'s (a new reward or map fills a new memory).
         """
-        _check_same_shapes(state.params, source.params)
+        check_same_shapes(state.params, source.params)
         demos = {}
         if state.demo_obs is not None and source.demo_obs is not None:  # the same margin loss goes on
             demos = dict(demo_obs=source.demo_obs, demo_action=source.demo_action)

@@ -33,10 +33,10 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from activeslam.agents.dqn import _check_same_shapes
 from activeslam.agents.losses import clipped_surrogate, gae, value_loss
 from activeslam.agents.networks import actor_critic
 from activeslam.agents.schedules import annealed_step_size
+from activeslam.agents.types import check_same_shapes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,7 +176,7 @@ class PPO:
 
     def transfer(self, state: PPOState, source: PPOState) -> PPOState:
         """``state`` with ``source``'s parameters and Adam statistics (training on)."""
-        _check_same_shapes(state.params, source.params)
+        check_same_shapes(state.params, source.params)
         return state.replace(params=source.params, opt_state=source.opt_state)
 
     # ------------------------------------------------------------------ acting

@@ -412,14 +412,18 @@ class Trainer:
         )
         return new, log
 
-    def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
+    def _report(self, run: RunState, t: jnp.ndarray) -> None:
+        """Every ``progress_every`` steps of a chunk, the run's count to :meth:`_tick` (``t`` is
+        shared by the vmapped runs: one report per run and tick); nothing when reports are off."""
         every = self.progress_every
+        if every:
+            jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(run)),
+                         lambda: None)
 
+    def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
         def body(r, t):
             r, log = self._step(r, params)
-            if every:  # t is shared by the vmapped runs: one report per run and tick
-                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(r)),
-                             lambda: None)
+            self._report(r, t)
             return r, log
 
         return jax.lax.scan(body, run, jnp.arange(steps), length=steps)
@@ -540,7 +544,7 @@ class RolloutTrainer(Trainer):
         super().__init__(env, env_params, agent, config, **kwargs)
 
     def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
-        agent, every = self.agent, self.progress_every
+        agent = self.agent
         length = agent.config.num_steps
         if steps % length:
             raise ValueError(f"a chunk of {steps} steps is not a whole number of rollouts of {length}")
@@ -556,9 +560,7 @@ class RolloutTrainer(Trainer):
                            terminated=out["terminated"], done=out["terminated"] | out["truncated"],
                            next_value=agent.value(r.agent, out["final_obs"]))
             r, log = self._advance(r, key, out, r.agent, no_update, jnp.zeros((), jnp.float32), active)
-            if every:
-                jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(r)),
-                             lambda: None)
+            self._report(r, t)
             return r, (log, step)
 
         def iteration(r, i):

@@ -63,3 +63,12 @@ class Agent(Protocol):
     ) -> tuple[Any, dict]:
         """Store a batch of transitions and update; a no-op where ``active`` is False.
         ``progress`` is the fraction of the run's episodes done (for β annealing)."""
+
+
+def check_same_shapes(mine: Any, theirs: Any) -> None:
+    """Raise ``ValueError`` unless two parameter pytrees have one structure and equal leaf shapes
+    (a learner starting from another run's network: ``--init-from``)."""
+    a = jax.tree.map(lambda x: tuple(x.shape), mine)
+    b = jax.tree.map(lambda x: tuple(x.shape), theirs)
+    if jax.tree.structure(mine) != jax.tree.structure(theirs) or a != b:
+        raise ValueError("cannot start from a network of other shapes (another agent or widths)")

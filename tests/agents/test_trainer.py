@@ -174,3 +174,20 @@ def test_an_annealed_step_size_scales_each_update_by_the_run_left():
     chex.assert_trees_all_close(moved(annealed, 0.0), full)
     chex.assert_trees_all_close(moved(annealed, 0.75), jax.tree.map(lambda x: 0.25 * x, full), rtol=1e-5, atol=1e-7)
     chex.assert_trees_all_close(moved(annealed, 1.0), jax.tree.map(np.zeros_like, full))
+
+
+def test_starting_from_a_network_of_other_shapes_is_refused():
+    from activeslam.agents.types import check_same_shapes
+
+    tree = {"w": np.zeros((3, 4)), "b": np.zeros(4)}
+    check_same_shapes(tree, {"w": np.ones((3, 4)), "b": np.ones(4)})  # values may differ
+    with pytest.raises(ValueError, match="other shapes"):
+        check_same_shapes(tree, {"w": np.zeros((3, 5)), "b": np.zeros(5)})
+    with pytest.raises(ValueError, match="other shapes"):
+        check_same_shapes(tree, {"w": np.zeros((3, 4))})
+    narrow, wide = small_trainer("d3qn", hidden=(16,)), small_trainer("d3qn", hidden=(32,))
+    a, _ = narrow.init(jnp.stack([jax.random.key(0)]))
+    b, _ = wide.init(jnp.stack([jax.random.key(0)]))
+    one = lambda runs: jax.tree.map(lambda x: x[0], runs.agent)  # noqa: E731
+    with pytest.raises(ValueError, match="other shapes"):
+        narrow.agent.transfer(one(a), one(b))
