@@ -35,7 +35,7 @@ AGENTS = ("d3qn", "ppo")
 SOLVED = 475.0
 
 
-def train_cartpole(seeds: int = 4, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
+def train_cartpole(seeds: int = 5, episodes: int = 600, eval_episodes: int = 100, seed: int = 0,
                    chunk_steps: int = 10_000, agent: str = "d3qn", env_steps: int | None = None, **overrides) -> dict:
     """Train D3QN (or PPO, ``agent="ppo"``) on CartPole-v1 for ``seeds`` vmapped seeds; returns
     per-seed greedy returns. Each run's length is ``env_steps`` env steps (None: the agent's
