@@ -30,8 +30,9 @@ the same reset and sensor-noise streams (common random numbers), whatever the ba
 
 Results (a JSON-able dict; NaN is written as null)::
 
-    schema: "activeslam.evaluation/1"
-    config: {workdirs, maps, episodes, seed, keep_trajectories, slam: true, policy: "greedy"}
+    schema: "activeslam.evaluation/2"
+    config: {workdirs, policies, policy_seeds, maps, episodes, seed, keep_trajectories, slam: true,
+             policy: "greedy", overrides}
     machine: activeslam.runs.machine.machine_info()
     agents: {label: {workdir, agent (the trained agent's name), seeds [trained seeds]}}
     maps: {map (as given: a name or a path): {
@@ -44,7 +45,8 @@ Results (a JSON-able dict; NaN is written as null)::
                       coverage_final: {mean, std}}                           # over seeds, ddof=0
             per_step: {n [T] episodes alive, coverage [T],
                        d_opt | a_opt | t_opt | e_opt | entropy: {mean [T], ci95 [T]}}
-            d_opt_episodes: [[D-opt per step] per episode of the lowest seed]   # Fig. 6 background
+            per_episode: {seed [R], success | collision | steps | return | d_opt_mean [R][N],
+                          d_opt [R][N][steps]}   # episode by episode: the claims' bootstrap, Fig. 6
             trajectories: [{map, seed, episode, steps, success, collision, pose [steps, 3],
                             slam_pose [steps, 3], sigma_xy [steps, 3] (sxx, sxy, syy),
                             sigma [steps, 9], resampled [steps], coverage [steps], action [steps]}]
@@ -97,7 +99,7 @@ from activeslam.world.coverage import unpack_cells
 from activeslam.world.io import load_map
 from activeslam.world.maps import GridMap
 
-SCHEMA = "activeslam.evaluation/1"
+SCHEMA = "activeslam.evaluation/2"  # 2: per-episode values of every seed (per_episode), policy_seeds
 Z95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal
 SEED_FIELDS = ["map", "agent", "workdir", "seed", "episodes", "success_rate", "steps", "return", "collision_rate",
                "resamples", "d_opt_mean", "coverage_final"]
@@ -308,6 +310,12 @@ class _Source:
     def labels(self) -> list[tuple[str, int]]:
         return self.policy.labels
 
+    @property
+    def greedy_states(self) -> Any:
+        """The learners' states as the greedy rollout reads them (the agent's ``greedy_view``)."""
+        view = getattr(self.policy.agent, "greedy_view", None)
+        return self.policy.states if view is None else view(self.policy.states)
+
 
 def _norm(path: str) -> str:
     return os.path.normpath(os.path.abspath(path))
@@ -388,10 +396,14 @@ def _group_key(source: _Source):
     agent = source.policy.agent
     config = getattr(agent, "config", None)
     shape = config.shape_key() if hasattr(config, "shape_key") else config
-    leaves = tuple((tuple(x.shape[1:]), str(x.dtype)) for x in jax.tree.leaves(source.policy.states))
-    # Every run is evaluated on R_F with the filter on, so D3QN and D3QN‡ (R_aug) share a program.
+    view = source.greedy_states
+    leaves = tuple((tuple(x.shape[1:]), str(x.dtype)) for x in jax.tree.leaves(view))
+    # Every run is evaluated on R_F with the filter on, so D3QN and D3QN‡ (R_aug) share a program; a
+    # learner with a greedy view (the network's parameters alone) shares it whatever its training
+    # settings (initialisation, margin term, replay).
+    shape = None if hasattr(agent, "greedy_view") else shape
     return (type(agent).__name__, repr(shape), repr(getattr(agent, "network", None)),
-            jax.tree.structure(source.policy.states), leaves, repr(_eval_config(source, {})))
+            jax.tree.structure(view), leaves, repr(_eval_config(source, {})))
 
 
 def _eval_config(source: _Source, static: dict) -> TaskConfig:
@@ -471,6 +483,7 @@ def evaluate_workdirs(
     overrides: dict | None = None,
     print_fn: Callable[[str], None] | None = print,
     policies: Sequence[str] = (),
+    policy_seeds: Sequence[int] = (0,),
 ) -> dict:
     """Greedy evaluation of every agent of ``workdirs`` on every map, with the SLAM on, and of
     every policy that does not learn named in ``policies`` (:data:`~activeslam.policies.base.POLICY_NAMES`).
@@ -489,21 +502,29 @@ def evaluate_workdirs(
         applied to the evaluation env on top of each training run's own.
       print_fn: where the progress lines go (None: silent).
       policies: policies that do not learn (``random``, ``heuristic``, ``frontier``, ``toed``),
-        evaluated in the default task (with ``overrides``) under the same keys, as one
-        "seed" 0 each: their rows sit beside the agents' in every table.
+        evaluated in the default task (with ``overrides``): their rows sit beside the agents' in
+        every table.
+      policy_seeds: the policies' run seeds: ``episodes`` episodes under the keys of each, the
+        keys of the agents trained with that seed (common random numbers: a policy's episode
+        and an agent's with the same seed and index start alike). Default one, seed 0.
 
     Returns:
       the JSON-able results dict (its keys: the module docstring).
     """
     policies = list(policies)
     check_inputs(workdirs, maps, episodes, names, policies)
+    policy_seeds = list(policy_seeds)
+    if (not policy_seeds or len(set(policy_seeds)) != len(policy_seeds)
+            or not all(isinstance(sd, (int, np.integer)) and not isinstance(sd, bool) and sd >= 0 for sd in policy_seeds)):
+        raise EvaluationError(f"policy_seeds must be distinct integers >= 0, got {policy_seeds!r}")
     if keep_trajectories < 0 or max_envs < 1 or chunk_steps < 1:
         raise EvaluationError("keep_trajectories must be >= 0, max_envs and chunk_steps >= 1")
     sources = _load_sources(workdirs, names)
     groups = _groups(sources)
     results: dict[str, Any] = {
         "schema": SCHEMA,
-        "config": {"workdirs": list(workdirs), "policies": policies, "maps": list(maps), "episodes": int(episodes),
+        "config": {"workdirs": list(workdirs), "policies": policies, "policy_seeds": [int(sd) for sd in policy_seeds],
+                   "maps": list(maps), "episodes": int(episodes),
                    "seed": int(seed),
                    "keep_trajectories": int(keep_trajectories), "slam": True, "policy": "greedy",
                    "overrides": dict(overrides or {})},
@@ -518,7 +539,7 @@ def evaluate_workdirs(
     for name in policies:
         if name in results["agents"]:
             raise EvaluationError(f"--policies: {name} is also the label of a trained agent; name it apart (--names)")
-        results["agents"][name] = {"workdir": None, "agent": name, "seeds": [0]}
+        results["agents"][name] = {"workdir": None, "agent": name, "seeds": [int(sd) for sd in policy_seeds]}
     for map_name in maps:
         grid = load_grid(map_name)
         map_entry: dict[str, Any] = {"agents": {}}
@@ -529,7 +550,7 @@ def evaluate_workdirs(
             map_entry.update(max_steps=max_steps, success_coverage=float(params.success_coverage),
                              start_pose=_rounded(np.asarray(params.map.start_pose)))
             labels = [(s, a, sd) for s in group for a, sd in s.labels]
-            states = jax.tree.map(lambda *x: jnp.concatenate(x), *[s.policy.states for s in group])
+            states = jax.tree.map(lambda *x: jnp.concatenate(x), *[s.greedy_states for s in group])
             n_runs = len(labels)
             batch = max(1, min(episodes, max_envs // n_runs))
             t0, cpu0 = time.perf_counter(), time.process_time()
@@ -558,13 +579,13 @@ def evaluate_workdirs(
                          f"{env_steps / max(wall - compile_s, 1e-9):,.0f} env-steps/s)")
         for name in policies:
             entry = _policy_entry(name, grid, map_name, episodes, seed, keep_trajectories, max_envs, chunk_steps,
-                                  overrides)
+                                  overrides, policy_seeds)
             map_entry.setdefault("max_steps", entry.pop("max_steps"))
             map_entry.setdefault("success_coverage", entry.pop("success_coverage"))
             map_entry.setdefault("start_pose", entry.pop("start_pose"))
             map_entry["agents"][name] = entry
             if print_fn is not None:
-                print_fn(f"{map_name}: {name}: {episodes} episodes, {entry['env_steps']:,} env-steps in "
+                print_fn(f"{map_name}: {name}: {len(policy_seeds)} x {episodes} episodes, {entry['env_steps']:,} env-steps in "
                          f"{entry['wall_s']:.1f} s (compile {entry['compile_s']:.1f} s)")
     return results
 
@@ -574,8 +595,9 @@ def _policy_record(action, reward, terminated, truncated, info, state, params):
 
 
 def _policy_entry(name: str, grid: GridMap, map_name: str, episodes: int, seed: int, keep_trajectories: int,
-                  max_envs: int, chunk_steps: int, overrides: dict | None) -> dict:
-    """One policy's results on one map (as :func:`_agent_entry`, under the keys of seed 0)."""
+                  max_envs: int, chunk_steps: int, overrides: dict | None, seeds: Sequence[int] = (0,)) -> dict:
+    """One policy's results on one map (as :func:`_agent_entry`), ``episodes`` under the keys of
+    each run seed in ``seeds`` (those of the agents trained with that seed)."""
     from activeslam.runs.config import ExperimentConfig
 
     static, values = ExperimentConfig(overrides=dict(overrides or {})).env_settings()
@@ -593,18 +615,22 @@ def _policy_entry(name: str, grid: GridMap, map_name: str, episodes: int, seed: 
     fn = functools.partial(policy_rollout, env, act, policy.init, max_steps=max_steps, record=_policy_record,
                            chunk_steps=chunk_steps)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    batch = max(1, min(episodes, max_envs))
+    # Every seed's episodes in one batch of R * N (in chunks of max_envs, the last padded to it).
+    all_keys = episode_keys(seed, list(seeds), episodes).reshape(-1)
+    total = all_keys.shape[0]
+    batch = max(1, min(total, max_envs))
     parts, compile_s = [], 0.0
-    for start in range(0, episodes, batch):
-        keys = episode_keys(seed, [0], np.arange(start, start + batch))[0]
+    for start in range(0, total, batch):
+        keys = all_keys[np.minimum(np.arange(start, start + batch), total - 1)]
         if start == 0:
             compiled = _compiled(("policy", name, repr(env.config), max_steps, chunk_steps), fn, (keys, params))
             compile_s = time.perf_counter() - t0
         alive, rec = jax.device_get(compiled(keys, params))
         parts.append({"alive": alive, **rec})
-    rec = {k: np.concatenate([p[k] for p in parts], axis=0)[None, :episodes] for k in parts[0]}
+    rec = {k: np.concatenate([p[k] for p in parts], axis=0)[:total] for k in parts[0]}
+    rec = {k: v.reshape((len(seeds), episodes) + v.shape[1:]) for k, v in rec.items()}
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
-    entry = _agent_entry(rec, [0], map_name, name, None, float(params.success_coverage), keep_trajectories)
+    entry = _agent_entry(rec, list(seeds), map_name, name, None, float(params.success_coverage), keep_trajectories)
     entry.update(wall_s=wall, compile_s=compile_s, cpu_s=cpu, program=[name], env_steps=int(rec["alive"].sum()),
                  max_steps=max_steps, success_coverage=float(params.success_coverage),
                  start_pose=_rounded(np.asarray(params.map.start_pose)))
@@ -635,7 +661,13 @@ def _agent_entry(rec: dict, seeds: list[int], map_name: str, label: str, workdir
         per_step[c] = {"mean": _rounded(st["mean"]), "ci95": _rounded(st["ci95"])}
     per_step["coverage"] = _rounded(held_coverage(flat(rec["coverage"]), alive)[:, :t_max].mean(0))
     first = int(np.argmin(seeds))
-    d_curves = [_rounded(rec["d_opt"][first, i][rec["alive"][first, i]]) for i in range(rec["alive"].shape[1])]
+    per_episode = {
+        "seed": [int(sd) for sd in seeds],
+        **{k: m[k].astype(bool if m[k].dtype == bool else np.float64).tolist()
+           for k in ("success", "collision", "steps", "return", "d_opt_mean")},
+        "d_opt": [[_rounded(rec["d_opt"][r, i][rec["alive"][r, i]]) for i in range(rec["alive"].shape[1])]
+                  for r in range(len(seeds))],
+    }
     trajectories = []
     for i in range(min(keep_trajectories, rec["alive"].shape[1])):
         a = rec["alive"][first, i]
@@ -651,7 +683,7 @@ def _agent_entry(rec: dict, seeds: list[int], map_name: str, label: str, workdir
             "action": [int(v) for v in rec["action"][first, i][a]],
         })
     return {"agent": label, "workdir": workdir, "seeds": per_seed, "summary": summary, "per_step": per_step,
-            "d_opt_episodes": d_curves, "trajectories": trajectories}
+            "per_episode": per_episode, "trajectories": trajectories}
 
 
 # ---------------------------------------------------------------------------- one episode, frame by frame

@@ -183,6 +183,25 @@ def criterion_key(name: str) -> str:
     return name if name == "entropy" else f"{name}_opt"
 
 
+def reward_form(name: str, value: Array) -> Array:
+    """A criterion's value as R_aug's ``f`` (Eq. 12): positive and increasing in Σ.
+
+    ``tanh(η / f)`` is the bounded term in [0, 1] that Eq. 12 intends only for ``f > 0``. The
+    optimality criteria are variances (at least the eigenvalue floor), so they enter as they
+    are; the entropy is negative for a small Σ (about -9 nats for this filter's), so it enters
+    as ``exp(H) = (2πe)^(l/2) sqrt(det Σ)``, positive and monotone in ``H``.
+
+    Args:
+        name: a criterion name (:data:`CRITERIA`).
+        value: its values (``f32[...]``, jax or NumPy).
+
+    Returns:
+        the values of ``f``, same shape.
+    """
+    criterion(name)
+    return jnp.exp(value) if name == "entropy" else value
+
+
 CRITERION_KEYS: tuple[str, ...] = tuple(criterion_key(name) for name in CRITERIA)
 """The record keys of every criterion, in the table's order."""
 

@@ -42,6 +42,9 @@ def parser() -> argparse.ArgumentParser:
       "with --policies)")
     a("--policies", default="", help="policies that do not learn, evaluated beside the agents under the same keys, "
       "comma-separated: random, heuristic, frontier (nearest frontier on the filter's map), toed (the TOED planner)")
+    a("--policy-seeds", default="0", help="the policies' run seeds, comma-separated: each runs --episodes under the "
+      "keys of the agents trained with that seed, so its episodes pair with theirs (default 0; e.g. 0,1,2,3,4 "
+      "beside 5-seed agents)")
     a("--maps", default="env1,env2,env3", help=f"maps, comma-separated, each {MAP_SPEC_HELP}")
     a("--episodes", type=int, default=50, help="greedy episodes per trained seed (paper: 50)")
     a("--seed", type=int, default=0, help="evaluation seed (resets, sensor noise, the filter)")
@@ -109,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             overrides = parse_overrides(args.overrides)
         except ConfigError as err:
             raise EvaluationError(str(err)) from None
+        try:
+            policy_seeds = [int(v) for v in _split(args.policy_seeds)]
+        except ValueError:
+            raise EvaluationError(f"--policy-seeds: expected comma-separated integers, got {args.policy_seeds!r}") from None
+        if not policy_seeds or min(policy_seeds) < 0 or len(set(policy_seeds)) != len(policy_seeds):
+            raise EvaluationError(f"--policy-seeds must be distinct integers >= 0, got {args.policy_seeds!r}")
         check_inputs(workdirs, maps, args.episodes, names, policies)
         if args.trajectories < 0:
             raise EvaluationError(f"--trajectories must be >= 0, got {args.trajectories}")
@@ -134,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"evaluating {', '.join(workdirs + policies)} on {', '.join(maps)}: {args.episodes} episodes per seed, SLAM on")
     try:
         results = evaluate_workdirs(workdirs, maps, args.episodes, seed=args.seed, keep_trajectories=args.trajectories,
-                                    names=names, max_envs=args.max_envs, overrides=overrides, policies=policies)
+                                    names=names, max_envs=args.max_envs, overrides=overrides, policies=policies,
+                                    policy_seeds=policy_seeds)
     except (CheckpointError, EvaluationError) as err:  # every checkpoint of a workdir unreadable (a corrupt newest one only warns)
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -9,11 +9,13 @@ The protocol, each step a training workdir under ``--out`` (default ``runs/repro
 4. tabular Q-learning on five readings, pre-trained in env1 and trained in env2, with the
    entropy reward (η = 1) and with R_F (the filter run alongside to record the entropy);
 5. the greedy evaluation with the SLAM on (``activeslam.evaluation``) of DQN, DDQN, D3QN,
-   D3QN‡ and DQN† in env1, env2 and env3, 10 episodes per trained seed (50 per agent and map,
-   the paper's 50 test episodes of Fig. 6);
+   D3QN‡, the control D3QN+ and DQN† in env1, env2 and env3, 10 episodes per trained seed (50
+   per agent and map, the paper's 50 test episodes of Fig. 6), and of the reactive heuristic
+   and a random policy on the same episodes (the keys of every trained seed);
 6. ``RESULTS.md`` in ``--out`` (with ``--docs``: the project's docs/RESULTS.md)
    with Table 3 beside the paper's, the D-opt of D3QN‡ against D3QN, the paper's claims
-   checked, and Figures 3-7 as PNGs in ``figures/`` beside it.
+   checked (held / not held / inconclusive, Holm-corrected bootstrap intervals:
+   ``activeslam.report.check_claims``), and Figures 3-7 as PNGs in ``figures/`` beside it.
 
 Interrupted? Run the same command again: finished steps are kept, a step with a checkpoint
 resumes from it (bit-identical to an uninterrupted run), and an evaluation that finished
@@ -36,11 +38,13 @@ FULL = dict(episodes=500, on_episodes=250, retrain_episodes=65, ql_pre_episodes=
 QUICK = dict(episodes=12, on_episodes=4, retrain_episodes=4, ql_pre_episodes=6, ql_episodes=8, seeds=2, ql_seeds=1,
              eval_episodes=2, chunk_steps=1_000)
 LABELS = {"dqn": "DQN", "ddqn": "DDQN", "d3qn": "D3QN", "d3qn_aug": "D3QN‡", "d3qn_more": "D3QN+", "dqn_env2": "DQN†",
-          "d3qn_aug_eta": "D3QN‡ η=1e-4"}
-# Beyond the paper: with our filter's Σ, D-opt is ~1e-4 along an episode, so the paper's η = 0.01
-# makes tanh(η / D-opt) ≈ 1 (the uncertainty term is a constant); η = 1e-4, one value for every
-# map, puts it in tanh's sensitive range.
-ETA_SCALED = 1e-4  # beyond the paper: R_aug with a smaller eta than its default (rewards.ETA)
+          "dqn_paper": "DQN (paper init)", "ddqn_paper": "DDQN (paper init)", "d3qn_paper": "D3QN (paper init)",
+          "d3qn_aug_cal": "D3QN‡ η calibrated"}
+# Beyond the paper: with our filter's Σ, D-opt is ~1e-5 along an episode, so the paper's η = 0.01
+# makes tanh(η / D-opt) ≈ 1 (the uncertainty term is a constant); the calibrated η
+# (activeslam.runs.calibration: 0.5 at the median heuristic decision in env1) puts it in tanh's
+# sensitive range. Q-learning's entropy reward takes it too (f = exp(H): with η = 1 it is constant).
+CALIBRATED = "calibrated"
 MAPS = ("env1", "env2", "env3")
 
 
@@ -56,9 +60,15 @@ def protocol(sizes: dict, beyond: bool = False) -> list[dict]:
              cfg=dict(agent="d3qn", map="env1", reward="aug", episodes=sizes["on_episodes"], seeds=s, init_from="d3qn")),
         dict(name="d3qn_more", what="control: D3QN trained on for as long with R_F (D3QN‡ without the uncertainty term)",
              cfg=dict(agent="d3qn", map="env1", episodes=sizes["on_episodes"], seeds=s, init_from="d3qn")),
+        dict(name="dqn_paper", what="paper-faithful DQN: random initialisation",
+             cfg=dict(agent="dqn", map="env1", episodes=e, seeds=s, init="random")),
+        dict(name="ddqn_paper", what="paper-faithful DDQN: random initialisation",
+             cfg=dict(agent="ddqn", map="env1", episodes=e, seeds=s, init="random")),
+        dict(name="d3qn_paper", what="paper-faithful D3QN: heuristic initialisation, no margin loss during RL",
+             cfg=dict(agent="d3qn", map="env1", episodes=e, seeds=s, margin=0.0)),
     ] + ([
-        dict(name="d3qn_aug_eta", what="beyond the paper: D3QN‡ with η = 1e-4 (R_aug not saturated)",
-             cfg=dict(agent="d3qn", map="env1", reward="aug", eta=ETA_SCALED, episodes=sizes["on_episodes"], seeds=s,
+        dict(name="d3qn_aug_cal", what="beyond the paper: D3QN‡ with the calibrated η (R_aug not saturated)",
+             cfg=dict(agent="d3qn", map="env1", reward="aug", eta=CALIBRATED, episodes=sizes["on_episodes"], seeds=s,
                       init_from="d3qn")),
     ] if beyond else []) + [
         dict(name="dqn_env2", what="DQN†: DQN trained on in env2",
@@ -68,10 +78,11 @@ def protocol(sizes: dict, beyond: bool = False) -> list[dict]:
         dict(name="ql_rf_env2", what="Q-learning, R_F, env2 (entropy recorded)",
              cfg=dict(agent="qlearning", map="env2", episodes=sizes["ql_episodes"], seeds=qs, log_uncertainty=True,
                       init_from="ql_rf_env1")),
-        dict(name="ql_aug_env1", what="Q-learning, entropy reward (η = 1), pre-training in env1",
-             cfg=dict(agent="qlearning", map="env1", reward="aug", episodes=sizes["ql_pre_episodes"], seeds=qs)),
-        dict(name="ql_aug_env2", what="Q-learning, entropy reward (η = 1), env2",
-             cfg=dict(agent="qlearning", map="env2", reward="aug", episodes=sizes["ql_episodes"], seeds=qs,
+        dict(name="ql_aug_env1", what="Q-learning, entropy reward (f = exp(H), η calibrated), pre-training in env1",
+             cfg=dict(agent="qlearning", map="env1", reward="aug", eta=CALIBRATED, episodes=sizes["ql_pre_episodes"],
+                      seeds=qs)),
+        dict(name="ql_aug_env2", what="Q-learning, entropy reward (f = exp(H), η calibrated in env2), env2",
+             cfg=dict(agent="qlearning", map="env2", reward="aug", eta=CALIBRATED, episodes=sizes["ql_episodes"], seeds=qs,
                       init_from="ql_aug_env1")),
     ]
 
@@ -98,6 +109,20 @@ def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
     cfg = dict(step["cfg"], chunk_steps=sizes["chunk_steps"])
     if "init_from" in cfg:
         cfg["init_from"] = os.path.join(out, cfg["init_from"])
+    if CALIBRATED in (cfg.get("eta"), cfg.get("etas")):  # the rule's η for this step's map and criterion
+        from activeslam.runs.calibration import calibrate_config, rule_text
+
+        sweep = cfg.get("etas") == CALIBRATED
+        stored = load_config(workdir) if os.path.exists(os.path.join(workdir, "config.json")) else None
+        if stored is not None and (stored.eta_rule or "").startswith("calibrated"):
+            cfg.update(eta=stored.eta, etas=stored.etas, eta_rule=stored.eta_rule)  # computed when the step started
+        else:
+            c = calibrate_config(ExperimentConfig(**dict(cfg, eta=None, etas=None)))
+            if sweep:
+                cfg.update(etas=tuple(c["etas"]), eta=None)
+            else:
+                cfg["eta"] = c["eta"]
+            cfg["eta_rule"] = rule_text(c, sweep=sweep)
     config = ExperimentConfig(**cfg)
     summary_path = os.path.join(workdir, "summary.json")
     if os.path.exists(os.path.join(workdir, "config.json")):
@@ -131,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="folder of the protocol's workdirs (default runs/reproduce[-quick])")
     p.add_argument("--docs", action="store_true", help="write RESULTS.md and its figures into the project's docs/ "
                    "(what docs/RESULTS.md comes from) instead of OUT/RESULTS.md and OUT/figures/")
-    p.add_argument("--beyond", action="store_true", help="also train and evaluate D3QN‡ with eta = 1e-4, where "
-                   "R_aug's uncertainty term is not saturated for this filter (beyond the paper; about 17 min more)")
+    p.add_argument("--beyond", action="store_true", help="also train and evaluate D3QN‡ with the calibrated eta "
+                   "(tanh(eta / D-opt) is 0.5 at the median decision of heuristic episodes in env1), where R_aug's "
+                   "uncertainty term is not saturated for this filter (beyond the paper; about 20 min more)")
     p.add_argument("--seed", type=int, default=0, help="first training seed and the evaluation seed (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
@@ -151,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     for step in steps:
         step["cfg"]["seed"] = args.seed
         step["wall_s"] = run_step(step, out, sizes, progress=not args.no_progress)
-    results = evaluate(out, sizes, args.seed, [s["name"] for s in steps])
+    trained = [s["name"] for s in steps]
+    results = evaluate(out, sizes, args.seed, {name: label for name, label in LABELS.items() if name in trained})
     command = ("python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
                + (" --docs" if args.docs else ""))
     write(report, out, results, steps, command, time.time() - t0)
@@ -159,26 +186,35 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def evaluate(out: str, sizes: dict, seed: int, trained: list[str]) -> dict:
+def evaluate(out: str, sizes: dict, seed: int, labels: dict[str, str | None], maps: tuple = MAPS) -> dict:
+    """The greedy evaluation of the steps ``labels`` names (``{step name: display label, or None
+    for the run's own agent labels}``) and of the baseline policies on the same episodes, in
+    ``maps``; kept when ``OUT/results.json`` is newer than every step it covers and was made
+    with the same workdirs, maps, episodes, seed and policies."""
     from activeslam.evaluation import evaluate_workdirs, load_results, write_results
+    from activeslam.report import BASELINES
 
     t = time.time()
-    labels = {name: label for name, label in LABELS.items() if name in trained}
     workdirs = [os.path.join(out, name) for name in labels]
-    names = {os.path.join(out, name): label for name, label in labels.items()}
+    names = {os.path.join(out, name): label for name, label in labels.items() if label is not None}
     path = os.path.join(out, "results.json")
     if os.path.exists(path):
         kept = load_results(path)
         c = kept["config"]
         newest = max(os.path.getmtime(os.path.join(w, "summary.json")) for w in workdirs)
-        if (c["workdirs"] == workdirs and c["maps"] == list(MAPS) and c["episodes"] == sizes["eval_episodes"]
-                and c["seed"] == seed and os.path.getmtime(path) > newest and "wall_s" in kept):
+        if (c["workdirs"] == workdirs and c["maps"] == list(maps) and c["episodes"] == sizes["eval_episodes"]
+                and c["seed"] == seed and c.get("policies") == list(BASELINES)
+                and c.get("policy_seeds") == list(range(seed, seed + sizes["seeds"])) and os.path.getmtime(path) > newest
+                and "wall_s" in kept):
             print(f"[evaluate] done before ({kept['wall_s']:.0f} s): kept")
             kept["kept"] = True
             return kept
-    print(f"[evaluate] {', '.join(labels.values())} in {', '.join(MAPS)}: {sizes['eval_episodes']} greedy episodes "
-          "per seed, SLAM on")
-    results = evaluate_workdirs(workdirs, list(MAPS), sizes["eval_episodes"], seed=seed, names=names)
+    shown = [label or name for name, label in labels.items()]
+    print(f"[evaluate] {', '.join(shown)}, and the {' and '.join(BASELINES)} policies, in {', '.join(maps)}: "
+          f"{sizes['eval_episodes']} greedy episodes per seed, SLAM on")
+    # The policies run the episodes of every trained seed (their keys): paired with the agents'.
+    results = evaluate_workdirs(workdirs, list(maps), sizes["eval_episodes"], seed=seed, names=names,
+                                policies=list(BASELINES), policy_seeds=list(range(seed, seed + sizes["seeds"])))
     results["wall_s"] = time.time() - t
     write_results(results, os.path.join(out, "results.json"))
     return results
@@ -188,8 +224,8 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
     import numpy as np
 
     from activeslam.report import write_report
+    from activeslam.runs.config import load_config
     from activeslam.runs.logs import load_step_logs
-    from activeslam.task.rewards import ETA
     from activeslam.viz import figures as eval_figures
     from activeslam.viz import save_figure
     from activeslam.viz import training as tp
@@ -216,37 +252,45 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
         eval_figures.fig7_grid(results, agents=["D3QN", "D3QN‡"]), os.path.join(fig_dir, "fig7_maps.png"))
     protocol_rows = [dict(name=s["name"], what=s["what"], flags=flags({k: v for k, v in s["cfg"].items() if k != "seed"}),
                           seeds=s["cfg"]["seeds"], wall_s=s["wall_s"], kept=s.get("kept", False),
-                          beyond=s["name"] == "d3qn_aug_eta") for s in steps]
+                          beyond=s["name"] == "d3qn_aug_cal") for s in steps]
     protocol_rows.append(dict(name="evaluate", what="greedy evaluation, SLAM on", flags=f"--maps {','.join(MAPS)} "
                               f"--episodes {results['config']['episodes']}", seeds="all", wall_s=results["wall_s"],
                               kept=results.get("kept", False)))
     h_rf = np.concatenate(trad).mean() if trad else float("nan")
     h_aug = np.concatenate(unc).mean() if unc else float("nan")
-    notes = [f"Q-learning in env2 (Fig. 3): mean entropy of Σ per step {h_rf:.2f} nats with R_F, {h_aug:.2f} "
-             "with the entropy reward (lower is more certain). The entropy of a 3-D Gaussian with our Σ is "
-             "negative, so tanh(1 / H) is negative and grows toward 0 as H falls: lower entropy still pays more."]
-    for name, eta in (("d3qn_aug", ETA), ("d3qn_aug_eta", ETA_SCALED)):
-        if not os.path.isdir(os.path.join(out, name, "steps")) or name not in [s["name"] for s in steps]:
+    names = [s["name"] for s in steps]
+    ql_eta = load_config(os.path.join(out, "ql_aug_env2")).eta if "ql_aug_env2" in names else float("nan")
+    notes = [f"Q-learning in env2 (Fig. 3): mean entropy H of Σ per step {h_rf:.2f} nats with R_F, {h_aug:.2f} "
+             f"with the entropy reward (lower is more certain). H is negative for this filter's Σ, so the reward "
+             f"takes it as exp(H), proportional to sqrt(det Σ): tanh(η / exp(H)) with η = {ql_eta:.3g}, calibrated "
+             "(0.5 at the median decision of heuristic episodes in the training map)."]
+    saturation = {}
+    for name in ("d3qn_aug", "d3qn_aug_cal"):
+        if not os.path.isdir(os.path.join(out, name, "steps")) or name not in names:
             continue
+        eta = load_config(os.path.join(out, name)).resolved().eta
         d = np.concatenate([np.concatenate(run) for run in load_step_logs(os.path.join(out, name), "d_opt")])
         term = np.tanh(eta / np.maximum(d, 1e-30))
-        saturated = (term > 0.99).mean()
-        text = (f"R_aug's uncertainty term while training {LABELS[name]} (η = {eta:g}): D-opt per step median "
+        saturated, flat = (term > 0.99).mean(), (term < 0.01).mean()
+        saturation[LABELS[name]] = float(saturated)
+        text = (f"R_aug's uncertainty term while training {LABELS[name]} (η = {eta:.3g}): D-opt per step median "
                 f"{np.median(d):.2g} (5-95 %: {np.percentile(d, 5):.2g}-{np.percentile(d, 95):.2g}); tanh(η / D-opt) "
-                f"median {np.median(term):.3f}, above 0.99 on {100 * saturated:.0f} % of the steps. ")
+                f"median {np.median(term):.3f}, above 0.99 on {100 * saturated:.0f} % of the steps and below 0.01 on "
+                f"{100 * flat:.0f} %. ")
         if saturated > 0.95:
             text += ("The term is then a constant bonus of about +1 for every step survived and carries no "
                      "information about uncertainty: whatever this agent does differently from the control D3QN+ "
                      "(trained as long on R_F) comes from that survival bonus, not from seeking low D-opt. The "
                      "paper's η suits gmapping's Σ in ROS (referenced to the previous pose, another scale), not this "
                      "filter's.")
-        elif saturated > 0.5:
-            text += (f"Still saturated on most steps: an informative η for this filter would be nearer the median "
-                     f"D-opt (about {np.median(d):.0e}); not run here.")
         notes.append(text)
-    notes.append("The R_F agents are the `python -m experiments.train` runs of docs/LEARNERS.md; every deep agent "
-                 "starts from the heuristic initialisation with the DQfD margin term (the paper: D3QN only).")
-    write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes)
+    notes.append("Our R_F agents start from the heuristic initialisation and keep a DQfD margin term toward it "
+                 "during RL; the paper initialises only D3QN non-randomly and has no margin term. The rows "
+                 "'(paper init)' are trained as the paper does (DQN and DDQN from random weights, D3QN from the "
+                 "heuristic with no margin term), and the heuristic and random policies run the same episodes: "
+                 "compare them to see how much of each score is the heuristic's.")
+    write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes,
+                 saturation=saturation)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,24 @@ SET_HELP = ("set any world, reward, filter or task-shape parameter, repeatable: 
             "slam_particles, slam_matcher_iters, ray_iters, ...); recorded in config.json")
 
 
+def _eta(text: str) -> float | str:
+    if text == "calibrated":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'calibrated', got {text!r}") from None
+
+
+def _etas(text: str) -> tuple[float, ...] | str:
+    if text == "calibrated":
+        return text
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers or 'calibrated', got {text!r}") from None
+
+
 def _pose(text: str) -> tuple[float, float, float]:
     try:
         values = tuple(float(v) for v in text.split(","))
@@ -49,8 +67,13 @@ def parser() -> argparse.ArgumentParser:
       f"from the particle filter run in every env; R_F is logged beside it) (default {DEFAULTS['reward']})")
     a("--criterion", default=None, help=f"uncertainty criterion f of R_aug (Eq. 1-5): {' | '.join(CRITERIA)} "
       "(only with --reward aug; default d, entropy for qlearning)")
-    a("--eta", type=float, default=None, help=f"eta of R_aug (only with --reward aug; default {ETA:g}, {ETA_QLEARNING:g} "
-      "for qlearning as in the paper's Sec. 4.1)")
+    a("--eta", type=_eta, default=None, help=f"eta of R_aug (only with --reward aug; default {ETA:g}, {ETA_QLEARNING:g} "
+      "for qlearning as in the paper's Sec. 4.1), or 'calibrated': tanh(eta / f) is 0.5 at the median decision of "
+      "8 heuristic episodes with the filter on in the training map (eta and the rule go in config.json; "
+      "python -m experiments.calibrate shows them)")
+    a("--etas", type=_etas, default=None, help="an eta sweep in one program: one run per eta and seed, each "
+      "with its own env params, comma-separated numbers or 'calibrated' (tanh(eta / f) = 0.5 at the 5/25/50/75/95 %% "
+      "percentiles of f over heuristic episodes in the training map); only with --reward aug")
     a("--map", default=None, help=f"built-in map name (env1, env2, env3, round) or a map file path "
       f"(ROS YAML, PNG, JSON) (default {DEFAULTS['map']})")
     a("--resolution", type=float, default=None, help="metres per pixel of a plain image map (--map room.png "
@@ -83,6 +106,9 @@ def parser() -> argparse.ArgumentParser:
       "with another reward (D3QN with R_aug) or in another map (DQN in env2)")
     a("--log-uncertainty", action="store_true", default=None, help="run the particle filter in training with "
       "--reward extrinsic too, and record D-opt and entropy at every step (steps/*.npz; implied by --reward aug)")
+    a("--margin", type=float, default=None, help="weight of the large-margin loss toward the heuristic's "
+      "demonstrations that a heuristic-initialised deep agent keeps during RL (DQfD; default 1, or the --init-from "
+      "run's; 0: none, as in the paper)")
     a("--loss", default=None, help=f"TD loss of the deep agents: mse (Eq. 9) | huber (default {DEFAULTS['loss']})")
     a("--chunk-steps", type=int, default=None, help="env steps per jitted chunk (one progress update, one "
       "greedy evaluation) (default 10000 paper, 200 scaled)")
@@ -109,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if "overrides" in given:
             given["overrides"] = parse_overrides(given["overrides"])
+        if "eta" in given or "etas" in given:
+            given["eta_rule"] = None  # numbers given by hand; "calibrated" sets it below
         if "env_steps" in given and "episodes" in given:
             raise ConfigError("--env-steps and --episodes both set a run's length; give one")
         if args.resume:
@@ -120,6 +148,27 @@ def main(argv: list[str] | None = None) -> int:
             config = ExperimentConfig(**{**stored.to_json(), **given})
         else:
             config = ExperimentConfig(**given)
+        if config.eta is not None and config.etas is not None:
+            raise ConfigError("--etas and --eta both set eta; give one")
+        if "calibrated" in (config.eta, config.etas):
+            import dataclasses
+
+            from activeslam.runs.calibration import calibrate_config, rule_text
+
+            sweep = config.etas == "calibrated"
+            base = dataclasses.replace(config, eta=None, etas=None, eta_rule=None)
+            if args.resume and (stored.eta_rule or "").startswith("calibrated"):
+                # The η computed when the run started (a recalibration elsewhere may differ in its last bits).
+                config = dataclasses.replace(base, eta=stored.eta, etas=stored.etas, eta_rule=stored.eta_rule)
+            elif sweep:
+                c = calibrate_config(base.validate())
+                config = dataclasses.replace(base, etas=tuple(c["etas"]), eta_rule=rule_text(c, sweep=True))
+                print(f"etas calibrated: {', '.join(f'{e:.3g}' for e in c['etas'])} ({config.eta_rule})")
+            else:
+                c = calibrate_config(base.validate())
+                config = dataclasses.replace(base, eta=c["eta"], eta_rule=rule_text(c))
+                print(f"eta calibrated: {c['eta']:.4g} ({config.eta_rule}; the term is above 0.99 on "
+                      f"{100 * c['above_0.99']:.0f} % of those decisions, below 0.01 on {100 * c['below_0.01']:.0f} %)")
         config.validate()
         workdir = args.workdir or os.path.join(
             "runs", f"{config.agent.replace(',', '+')}_{os.path.splitext(os.path.basename(config.map))[0]}_"

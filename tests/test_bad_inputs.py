@@ -82,6 +82,13 @@ TRAIN = [
     (["--reward", "aug", "--eta", "inf"], "--eta"),
     (["--reward", "aug", "--eta", "-1"], "--eta"),
     (["--episodes", "0"], "--episodes"),
+    (["--reward", "aug", "--eta", "big"], "'calibrated'"),
+    (["--eta", "calibrated"], "only applies to --reward aug"),
+    (["--reward", "aug", "--etas", "1e-3,x"], "--etas"),
+    (["--reward", "aug", "--etas", "1e-3,1e-3"], "--etas"),
+    (["--reward", "aug", "--etas", "1e-3", "--eta", "1e-3"], "both set eta"),
+    (["--margin", "-1"], "--margin"),
+    (["--agent", "qlearning", "--margin", "0"], "--margin"),
     (["--set", "env.lidar_noise_std=-0.1"], "lidar_noise_std"),
     (["--set", "env.lidar_noise_std=nan"], "lidar_noise_std"),
     (["--set", "filter.resample_threshold=2"], "resample_threshold"),
@@ -129,6 +136,8 @@ EVALUATE = [
     (["--maps", "{in}/room.png@-1"], "room.png"),
     (["--maps", "{in}/broken.png@0.05"], "broken.png"),
     (["--episodes", "0"], "--episodes"),
+    (["--policies", "heuristic", "--policy-seeds", "0,0"], "--policy-seeds"),
+    (["--policies", "heuristic", "--policy-seeds", "a"], "--policy-seeds"),
 ]
 
 

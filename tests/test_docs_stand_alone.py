@@ -10,7 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN = re.compile(r"\bSPEC\b|\.\./shared|anchors\.md|(?i:\bissue\b|\bissues?\s+\d)")
-CLIS = ["train", "evaluate", "render", "reproduce", "cartpole", "benchmark", "slam_log"]
+CLIS = ["train", "evaluate", "render", "reproduce", "sweep", "calibrate", "cartpole", "benchmark", "slam_log"]
 
 
 def hits(text: str) -> list[str]:

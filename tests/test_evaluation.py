@@ -19,6 +19,7 @@ from activeslam.evaluation import (
 )
 from activeslam.runs.config import ExperimentConfig
 from activeslam.runs.experiment import run_experiment
+from activeslam.viz.figures import first_seed_curves
 from experiments import evaluate as evaluate_cli
 
 EPISODES = 2
@@ -82,6 +83,33 @@ def test_layout_labels_and_per_seed_rows(results, workdir):
         np.testing.assert_allclose(s["std"], np.std(values), rtol=1e-12, atol=1e-15)  # population std
 
 
+def test_per_episode_values_add_up_to_the_seed_rows(results):
+    a = results["maps"]["env1"]["agents"]["Q*"]
+    pe = a["per_episode"]
+    assert pe["seed"] == [row["seed"] for row in a["seeds"]]
+    for r, row in enumerate(a["seeds"]):
+        assert len(pe["success"][r]) == len(pe["d_opt"][r]) == EPISODES
+        assert np.mean(pe["success"][r]) == pytest.approx(row["success_rate"])
+        assert np.mean(pe["return"][r]) == pytest.approx(row["return"])
+        assert [len(c) for c in pe["d_opt"][r]] == pe["steps"][r]
+        np.testing.assert_allclose([np.mean(c) for c in pe["d_opt"][r]], pe["d_opt_mean"][r], rtol=1e-5)
+
+
+def test_policies_run_the_episodes_of_every_policy_seed():
+    one = evaluate_workdirs([], ["env1"], 2, seed=3, policies=["heuristic"], print_fn=None)
+    two = evaluate_workdirs([], ["env1"], 2, seed=3, policies=["heuristic"], policy_seeds=[4, 0], print_fn=None)
+    pe1 = one["maps"]["env1"]["agents"]["heuristic"]["per_episode"]
+    pe2 = two["maps"]["env1"]["agents"]["heuristic"]["per_episode"]
+    assert pe1["seed"] == [0] and pe2["seed"] == [4, 0] and two["agents"]["heuristic"]["seeds"] == [4, 0]
+    # Seed 0's episodes are the same episodes whichever other seeds run beside them (its keys).
+    for k in ("steps", "return"):
+        assert pe2[k][1] == pe1[k][0]
+    np.testing.assert_allclose(pe2["d_opt_mean"][1], pe1["d_opt_mean"][0], rtol=1e-4)
+    assert pe2["d_opt_mean"][0] != pe2["d_opt_mean"][1]
+    with pytest.raises(EvaluationError, match="policy_seeds"):
+        evaluate_workdirs([], ["env1"], 2, policies=["heuristic"], policy_seeds=[1, 1], print_fn=None)
+
+
 def test_alive_mask_matches_the_steps(results):
     a = results["maps"]["env1"]["agents"]["Q*"]
     n = np.asarray(a["per_step"]["n"])
@@ -91,7 +119,7 @@ def test_alive_mask_matches_the_steps(results):
     assert n.sum() == pytest.approx(total)
     for traj in a["trajectories"]:
         assert len(traj["pose"]) == len(traj["resampled"]) == len(traj["sigma_xy"]) == traj["steps"]
-    for traj, curve in zip(a["trajectories"], a["d_opt_episodes"]):
+    for traj, curve in zip(a["trajectories"], first_seed_curves(a)):
         assert len(curve) == traj["steps"]
         # An episode ends on a collision or at the step limit, never in between.
         assert traj["collision"] or traj["steps"] == results["maps"]["env1"]["max_steps"]
@@ -158,7 +186,7 @@ def _numpy_d_opt(sigma, eps=1e-12):
 
 def test_d_opt_matches_a_numpy_recomputation_from_the_recorded_sigma(results):
     a = results["maps"]["env1"]["agents"]["Q*"]
-    for traj, curve in zip(a["trajectories"], a["d_opt_episodes"]):
+    for traj, curve in zip(a["trajectories"], first_seed_curves(a)):
         sigma = np.asarray(traj["sigma"]).reshape(-1, 3, 3)
         ref = _numpy_d_opt(sigma)
         got = np.asarray(curve)

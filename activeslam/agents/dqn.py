@@ -268,6 +268,12 @@ class DQN:
     def greedy_action(self, state: DQNState, obs: jnp.ndarray) -> jnp.ndarray:
         return self.q_values(state, obs).argmax(-1).astype(jnp.int32)
 
+    def greedy_view(self, state: DQNState) -> DQNState:
+        """The state with only what :meth:`greedy_action` reads (the online parameters): a greedy
+        rollout neither carries the replay memory nor depends on how the learner was trained."""
+        return state.replace(target_params=None, opt_state=None, replay=None, updates=None, hyper=None,
+                             demo_obs=None, demo_action=None)
+
     def act(self, state: DQNState, obs: jnp.ndarray, key: jax.Array, epsilon: jnp.ndarray) -> jnp.ndarray:
         k_explore, k_action = jax.random.split(key)
         n = obs.shape[0]

@@ -9,7 +9,9 @@ zero ("arbitrary" in Alg. 1); ε-greedy breaks ties at random.
 
 The paper gives no α, γ or bins: ours are α 0.2, γ 0.9 and edges 0.5/1.0/1.5/2.5 m. The
 paper's entropy reward (Eq. 12 with f = entropy, η = 1) is the SLAM environment's
-(``EnvConfig(slam=True, reward="aug", criterion="entropy")``, ``eta=1``).
+(``EnvConfig(slam=True, reward="aug", criterion="entropy")``, ``eta=1``); the entropy, negative
+for this filter's Σ, enters it as ``exp(H)`` (:func:`activeslam.uncertainty.reward_form`), and
+with η = 1 the term is then about constant: ``--eta calibrated`` scales η to the filter.
 """
 
 from __future__ import annotations

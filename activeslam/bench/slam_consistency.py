@@ -17,13 +17,10 @@ covariance Σ (Eq. 13-14), D-opt, whether it updated or resampled, and the true 
 
 from __future__ import annotations
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 from scipy import stats
 
-from activeslam.policies.heuristic import reactive_action
-from activeslam.task import ActiveSLAMEnv
+from activeslam.runs.calibration import heuristic_runs  # noqa: F401  (re-exported: the episodes measured)
 from activeslam.task.rewards import ETA
 from activeslam.uncertainty import EIGENVALUE_FLOOR
 
@@ -32,39 +29,6 @@ CHI2_3_95 = 7.814727903251178
 
 EVERY_DECISION = {"linear_update": 0.0, "angular_update": 0.0}
 """The schedule that updates at every decision (the filter before gmapping's schedule)."""
-
-
-def heuristic_runs(map_name: str, episodes: int, steps: int = 500, seed: int = 0, **filter_overrides) -> dict:
-    """``episodes`` heuristic episodes of ``steps`` decisions in ``map_name``, in one jitted scan.
-
-    Args:
-      filter_overrides: SLAMParams fields (e.g. :data:`EVERY_DECISION`).
-    Returns:
-      host arrays [episodes, steps, ...]: ``mu``, ``sigma``, ``d_opt``, ``pose`` (the truth),
-      ``updated``, ``resampled``, ``alive`` (before the episode's end).
-    """
-    env = ActiveSLAMEnv(slam=True, coverage=False)
-    params = env.make_params(map_name, **filter_overrides)
-
-    @jax.jit
-    def run(key):
-        k_reset, k_steps = jax.random.split(key)
-        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, episodes), params)
-
-        def body(carry, k):
-            obs, state, alive = carry
-            action = jax.vmap(reactive_action)(obs)
-            obs, state, _, term, trunc, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                jax.random.split(k, episodes), state, action, params)
-            out = dict(mu=info.slam_pose, sigma=info.sigma, d_opt=info.criteria["d_opt"], pose=state.pose,
-                       updated=info.updated, resampled=info.resampled, alive=alive)
-            return (obs, state, alive & ~(term | trunc)), out
-
-        init = (obs, state, jnp.ones(episodes, bool))
-        _, out = jax.lax.scan(body, init, jax.random.split(k_steps, steps))
-        return jax.tree.map(lambda a: jnp.swapaxes(a, 0, 1), out)
-
-    return {k: np.asarray(v) for k, v in run(jax.random.key(seed)).items()}
 
 
 def _after_first_update(runs: dict) -> np.ndarray:

@@ -314,12 +314,6 @@ def _boot_means(x: np.ndarray, groups: np.ndarray | None, n_boot: int, rng: np.r
     return out
 
 
-def _interval(means: np.ndarray) -> tuple[float, float]:
-    tail = 100 * (1 - CONFIDENCE) / 2
-    lo, hi = np.percentile(means, [tail, 100 - tail])
-    return float(lo), float(hi)
-
-
 def mean_ci(x: np.ndarray, n_boot: int = 2000, seed: int = 0,
             groups: np.ndarray | None = None) -> tuple[float, float, float]:
     """The mean and its 95 % percentile-bootstrap interval, NaN values ignored.
@@ -340,7 +334,32 @@ def mean_ci(x: np.ndarray, n_boot: int = 2000, seed: int = 0,
     if len(x) == 0:
         return float("nan"), float("nan"), float("nan")
     means = _boot_means(x, groups, n_boot, np.random.default_rng(seed))
-    return (float(x.mean()), *_interval(means))
+    return (float(x.mean()), *interval(means))
+
+
+def diff_replicates(x: np.ndarray, y: np.ndarray, n_boot: int = 2000, seed: int = 0, groups=None,
+                    paired: bool = True) -> tuple[float, np.ndarray]:
+    """The difference of means ``mean(x) - mean(y)`` and its bootstrap replicates f[n_boot].
+
+    The resampling of :func:`diff_ci` (its arguments), exposed so that an interval at another
+    level (:func:`interval`) and a p-value (:func:`p_value`) come from the same replicates.
+    ``(nan, [])`` when a side has no value.
+    """
+    if paired:
+        x, y = np.asarray(x, np.float64).ravel(), np.asarray(y, np.float64).ravel()
+        if x.shape != y.shape:
+            raise ValueError(f"paired x {x.shape} and y {y.shape} must match")
+        d, g = _finite(x - y, groups)
+        if len(d) == 0:
+            return float("nan"), np.empty(0)
+        return float(d.mean()), _boot_means(d, g, n_boot, np.random.default_rng(seed))
+    gx, gy = groups if isinstance(groups, tuple) else (groups, groups)
+    x, gx = _finite(x, gx)
+    y, gy = _finite(y, gy)
+    if len(x) == 0 or len(y) == 0:
+        return float("nan"), np.empty(0)
+    rng = np.random.default_rng(seed)
+    return float(x.mean() - y.mean()), _boot_means(x, gx, n_boot, rng) - _boot_means(y, gy, n_boot, rng)
 
 
 def diff_ci(x: np.ndarray, y: np.ndarray, n_boot: int = 2000, seed: int = 0, groups=None,
@@ -361,19 +380,67 @@ def diff_ci(x: np.ndarray, y: np.ndarray, n_boot: int = 2000, seed: int = 0, gro
       (diff, lo, hi); identical paired inputs give exactly (0, 0, 0). All NaN when a side has
       no value.
     """
-    if paired:
-        x, y = np.asarray(x, np.float64).ravel(), np.asarray(y, np.float64).ravel()
-        if x.shape != y.shape:
-            raise ValueError(f"paired x {x.shape} and y {y.shape} must match")
-        return mean_ci(x - y, n_boot, seed, groups)
-    gx, gy = groups if isinstance(groups, tuple) else (groups, groups)
-    x, gx = _finite(x, gx)
-    y, gy = _finite(y, gy)
-    if len(x) == 0 or len(y) == 0:
+    d, reps = diff_replicates(x, y, n_boot, seed, groups, paired)
+    if len(reps) == 0:
         return float("nan"), float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    means = _boot_means(x, gx, n_boot, rng) - _boot_means(y, gy, n_boot, rng)
-    return (float(x.mean() - y.mean()), *_interval(means))
+    return (d, *interval(reps))
+
+
+def interval(replicates: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The two-sided percentile interval of bootstrap replicates at ``confidence``
+    (NaN, NaN when there are none)."""
+    if len(replicates) == 0:
+        return float("nan"), float("nan")
+    tail = 100 * (1 - confidence) / 2
+    lo, hi = np.percentile(replicates, [tail, 100 - tail])
+    return float(lo), float(hi)
+
+
+def p_value(replicates: np.ndarray) -> float:
+    """Two-sided bootstrap p-value of "the effect is zero": twice the smaller share of replicates
+    at or beyond zero on either side, at most 1 (1 when there are none, or all are zero).
+
+    It agrees with :func:`interval`: the interval at confidence ``1 - a`` excludes zero when
+    ``p_value < a`` (up to the percentiles' interpolation between two replicates).
+    """
+    r = np.asarray(replicates, np.float64)
+    if len(r) == 0:
+        return 1.0
+    return float(min(1.0, 2 * min((r <= 0).mean(), (r >= 0).mean())))
+
+
+def holm(claims: list[dict], alpha: float = 1 - CONFIDENCE) -> list[dict]:
+    """Verdicts of several claims at once, Holm-corrected (family-wise error ``alpha``).
+
+    Args:
+      claims: each ``{"replicates": f[B] bootstrap replicates of the effect, "direction": +1
+        (claims it positive) or -1}``; other keys are kept.
+      alpha: the family-wise error rate (0.05: 95 % intervals for a single claim).
+    Returns:
+      copies of the claims, in their order, each with ``p`` (:func:`p_value`), ``rank`` (1 =
+      smallest p), ``confidence`` ``1 - alpha / (m - rank + 1)`` (Holm's level for its rank),
+      ``lo``, ``hi`` (the interval at that confidence), ``p_holm`` (Holm's adjusted p-value) and
+      ``verdict``: :func:`verdict` of that interval when every claim ranked before it excluded
+      zero too (Holm's step-down), else "inconclusive". ``p_holm <= alpha`` exactly when the
+      verdict is not "inconclusive" (up to the interpolation noted in :func:`p_value`).
+    """
+    m = len(claims)
+    out = [dict(c) for c in claims]
+    for c in out:
+        c["p"] = p_value(c["replicates"])
+    order = sorted(range(m), key=lambda i: out[i]["p"])
+    running, open_ = 0.0, True
+    for rank, i in enumerate(order, start=1):
+        c = out[i]
+        c["rank"] = rank
+        c["confidence"] = 1 - alpha / (m - rank + 1)
+        c["lo"], c["hi"] = interval(c["replicates"], c["confidence"])
+        running = max(running, min(1.0, (m - rank + 1) * c["p"]))
+        c["p_holm"] = running
+        v = verdict(c["lo"], c["hi"], c["direction"])
+        open_ = open_ and v != "inconclusive"
+        c["verdict"] = v if open_ else "inconclusive"
+    return out
 
 
 def verdict(lo: float, hi: float, direction: int = +1) -> str:

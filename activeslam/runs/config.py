@@ -19,6 +19,7 @@ from activeslam.slam.types import SLAMParams
 from activeslam.task.env import TaskConfig
 from activeslam.task.rewards import ETA, ETA_QLEARNING, REWARDS, RewardParams
 from activeslam.uncertainty import CRITERIA as CRITERION_TABLE
+from activeslam.uncertainty import CRITERION_KEYS
 from activeslam.world.env import EnvParams
 from activeslam.world.io import load_map
 
@@ -40,7 +41,7 @@ SCALED = dict(num_envs=1024, updates_per_step=4, buffer_size=200_000, batch_size
 PPO_SCALED = dict(num_envs=4096, num_steps=20, chunk_steps=200)
 PPO_PAPER = dict(num_envs=1, num_steps=128, chunk_steps=10_240)
 
-STEP_INFO = ("d_opt", "entropy")  # recorded at every training step when the SLAM runs
+STEP_INFO = CRITERION_KEYS  # every criterion, recorded at every training step when the SLAM runs
 
 EPISODE_FIELDS = ["chunk", "run", "agent", "seed", "episode", "step", "env_steps", "return", "learn_return", "length",
                   "collision", "epsilon"]
@@ -75,11 +76,22 @@ class ExperimentConfig:
     updates_per_step: int | None = None
     init: str | None = None
     loss: str = "mse"
+    margin: float | None = None
+    """λ of the large-margin loss toward the heuristic's demonstrations that a heuristic-initialised
+    deep agent keeps during RL (DQfD; None: 1, or the ``init_from`` source's; 0 turns it off, as
+    the paper has no such term)."""
     chunk_steps: int | None = None
     eval_episodes: int = 10
     eval_every: int = 1
     checkpoint_every: int = 50
     eta: float | None = None
+    etas: tuple[float, ...] | None = None
+    """An η sweep in one program: one run per agent, η and seed (agent-major, then η, then seed),
+    each stepping its own env params (the trainer's ``run_params``); a run's label names its η
+    (``"d3qn η=1.6e-05"``), and the runs of one seed share its key (common random numbers)."""
+    eta_rule: str | None = None
+    """Where ``eta`` (or ``etas``) came from, when a rule computed it (``--eta calibrated``:
+    :func:`activeslam.runs.calibration.rule_text`); recorded in config.json."""
     init_from: str | None = None
     log_uncertainty: bool = False
     resolution: float | None = None
@@ -139,8 +151,23 @@ class ExperimentConfig:
             raise ConfigError("--criterion only applies to --reward aug (the extrinsic reward has no uncertainty term)")
         if self.eta is not None and self.reward != "aug":
             raise ConfigError("--eta only applies to --reward aug (the scale of its uncertainty term)")
-        if self.eta is not None and not (self.eta > 0 and math.isfinite(self.eta)):
-            raise ConfigError(f"--eta must be a finite number > 0, got {self.eta}")
+        if self.eta is not None and not (isinstance(self.eta, (int, float)) and self.eta > 0 and math.isfinite(self.eta)):
+            raise ConfigError(f"--eta must be a finite number > 0 (or 'calibrated'), got {self.eta!r}")
+        if self.etas is not None:
+            if self.reward != "aug":
+                raise ConfigError("--etas only applies to --reward aug (the scale of its uncertainty term)")
+            if self.eta is not None or "env.eta" in self.overrides:
+                raise ConfigError("--etas and --eta (or --set env.eta) both set eta; give one")
+            if (not isinstance(self.etas, tuple) or not self.etas or len(set(self.etas)) != len(self.etas) or not all(
+                    isinstance(e, (int, float)) and not isinstance(e, bool) and e > 0 and math.isfinite(e)
+                    for e in self.etas)):
+                raise ConfigError(f"--etas must be distinct finite numbers > 0, got {self.etas!r}")
+            if len({f"{e:.3g}" for e in self.etas}) != len(self.etas):
+                raise ConfigError(f"--etas: {self.etas!r} has two values that print alike (3 digits name a run)")
+            if self.train_maps is not None:
+                raise ConfigError("--etas and --train-maps cannot share a program (each run would need its own pool)")
+        if self.eta_rule is not None and self.eta is None and self.etas is None:
+            raise ConfigError("eta_rule states where eta came from: it needs eta (or etas)")
         check_overrides(self.overrides)
         if self.eta is not None and "env.eta" in self.overrides:
             raise ConfigError("--eta and --set env.eta=... both set eta; give one")
@@ -162,6 +189,12 @@ class ExperimentConfig:
                 raise ConfigError("--loss applies to the Q-learners' TD loss, not to ppo")
         if self.loss not in LOSSES:
             raise ConfigError(f"--loss: unknown loss {self.loss!r}; choose from {', '.join(LOSSES)}")
+        if self.margin is not None:
+            if isinstance(self.margin, bool) or not isinstance(self.margin, (int, float)) or not (
+                    math.isfinite(self.margin) and self.margin >= 0):
+                raise ConfigError(f"--margin must be a finite number >= 0, got {self.margin!r}")
+            if "qlearning" in self.agents or self.on_policy:
+                raise ConfigError("--margin applies to the deep Q-learners (dqn, ddqn, d3qn)")
         if self.loss != "mse" and "qlearning" in self.agents:
             raise ConfigError("--loss applies to the deep agents, not to tabular qlearning")
         if self.chunk_steps is not None and self.on_policy and self.chunk_steps % self.ppo_preset["num_steps"]:
@@ -225,6 +258,12 @@ class ExperimentConfig:
             raise ConfigError(f"--init-from {src!r} holds {source.agent}, not {self.agent}")
         if source.seeds != self.seeds:
             raise ConfigError(f"--init-from {src!r} holds {source.seeds} seeds; pass --seeds {source.seeds}")
+        if source.etas:
+            raise ConfigError(f"--init-from {src!r} is an eta sweep (one run per eta and seed); train on from a run "
+                              "with one run per seed")
+        if self.margin and source.effective_margin() == 0:
+            raise ConfigError(f"--margin {self.margin:g}: the --init-from run {src!r} trained without the margin term "
+                              "and keeps no heuristic demonstrations to apply it to")
 
     def resolved(self) -> "ExperimentConfig":
         """The config with the preset's values in its ``None`` fields."""
@@ -236,20 +275,39 @@ class ExperimentConfig:
                                        init="random" if self.init_from is None else None,
                                        chunk_steps=self.chunk_steps or ppo["chunk_steps"],
                                        criterion=self.criterion or (None if self.reward != "aug" else "d"),
-                                       eta=self.eta or (None if self.reward != "aug" else ETA))
+                                       eta=self.eta or (None if self.reward != "aug" or self.etas else ETA))
         return dataclasses.replace(
             self,
             num_envs=self.num_envs or (SCALED["num_envs"] if scaled else 1),
             updates_per_step=self.updates_per_step or (SCALED["updates_per_step"] if scaled and deep else 1),
             init=self.init or ("heuristic" if deep and self.init_from is None else None),
             criterion=self.criterion or (None if self.reward != "aug" else "entropy" if not deep else "d"),
-            eta=self.eta or (None if self.reward != "aug" else ETA_QLEARNING if not deep else ETA),
+            eta=self.eta or (None if self.reward != "aug" or self.etas else ETA_QLEARNING if not deep else ETA),
             chunk_steps=self.chunk_steps or (SCALED["chunk_steps"] if scaled else 10_000),
         )
 
     def __post_init__(self):
         if self.start_pose is not None:  # config.json stores a list
             object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
+        if isinstance(self.etas, list):  # config.json stores a list
+            object.__setattr__(self, "etas", tuple(self.etas))
+
+    def effective_margin(self) -> float | None:
+        """The margin weight the run trains with: its own, else its ``init_from`` chain's (None: the
+        learner's default, 1)."""
+        if self.margin is not None or self.init_from is None:
+            return self.margin
+        return load_config(self.init_from).effective_margin()
+
+    def run_etas(self) -> list[float | None]:
+        """η of each run, in the runs' order (agent-major, then η, then seed); None without ``etas``."""
+        per_agent = [e for e in self.etas for _ in range(self.seeds)] if self.etas else [None] * self.seeds
+        return per_agent * len(self.agents)
+
+    def run_source(self) -> list[int]:
+        """The ``init_from`` run each run starts from (the source has one run per agent and seed)."""
+        n_eta = len(self.etas) if self.etas else 1
+        return [a * self.seeds + s for a in range(len(self.agents)) for _ in range(n_eta) for s in range(self.seeds)]
 
     def to_json(self) -> dict:
         """The fields as JSON values (tuples as lists), as config.json holds them."""

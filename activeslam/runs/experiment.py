@@ -131,6 +131,8 @@ def _run_locked(config, workdir, resume, progress, stop_after_chunks, print_fn) 
     else:
         # The --init-from source first: an unreadable one leaves no config.json behind.
         sources = restore_experiment(cfg.init_from)[1].agent if cfg.init_from else None
+        if sources is not None and cfg.etas:  # every η's run of a seed starts from that seed's source run
+            sources = jax.tree.map(lambda x: x[np.asarray(cfg.run_source())], sources)
         atomic_write(os.path.join(workdir, "config.json"), json.dumps(cfg.to_json(), indent=2) + "\n")
         for path, fields in [(episodes_csv, EPISODE_FIELDS), (chunks_csv, CHUNK_FIELDS)]:
             truncate_csv(path, fields, -1)

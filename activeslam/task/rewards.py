@@ -3,7 +3,8 @@
 * R_F (Eq. 11): −100 on a collision, +1 for a forward action (ω = 0), −0.05 for a turn.
 * R_aug (Eq. 12): R_F plus ``tanh(η / f(Σ))`` on non-collision steps, ``f`` an optimality
   criterion of the filter's pose covariance (D-opt by default; any of
-  :data:`activeslam.uncertainty.CRITERIA`).
+  :data:`activeslam.uncertainty.CRITERIA`, the entropy H as ``exp(H)``:
+  :func:`activeslam.uncertainty.reward_form`).
 
 A reward is a small frozen object (static under jit: which terms, which criterion) called
 with the step's world info, the filter's criteria and the numbers in :class:`RewardParams`
@@ -64,7 +65,8 @@ class ExtrinsicReward:
 
 @dataclasses.dataclass(frozen=True)
 class AugmentedReward:
-    """R_aug (Eq. 12): R_F + tanh(η / f(Σ)) on non-collision steps, ``f`` = ``criterion``."""
+    """R_aug (Eq. 12): R_F + tanh(η / f(Σ)) on non-collision steps, ``f`` = ``criterion`` in its
+    positive reward form (:func:`activeslam.uncertainty.reward_form`)."""
 
     criterion: str = "d"
     name = "aug"
@@ -75,7 +77,7 @@ class AugmentedReward:
 
     def __call__(self, info: WorldInfo, criteria: dict | None, params: RewardParams) -> jnp.ndarray:
         extrinsic = extrinsic_reward(info, params)
-        f = criteria[uncertainty.criterion_key(self.criterion)]
+        f = uncertainty.reward_form(self.criterion, criteria[uncertainty.criterion_key(self.criterion)])
         return jnp.where(info.collision, extrinsic, extrinsic + jnp.tanh(params.eta / f))
 
 

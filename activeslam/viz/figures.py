@@ -60,6 +60,15 @@ def _as_float(values: list) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], np.float64)
 
 
+def first_seed_curves(agent_entry: dict) -> list[list]:
+    """D-opt per step of every evaluation episode of an agent's lowest seed (the episodes its
+    ``trajectories`` hold), from an evaluation results' agent entry."""
+    pe = agent_entry.get("per_episode")
+    if not pe or not pe["seed"]:
+        return []
+    return pe["d_opt"][int(np.argmin(pe["seed"]))]
+
+
 def fig6_dopt(
     results: dict,
     map_name: str,
@@ -93,7 +102,7 @@ def fig6_dopt(
         ci = _as_float(a["per_step"]["d_opt"]["ci95"])
         steps = np.arange(1, mean.size + 1)
         if background:
-            curves = a.get("d_opt_episodes", [])
+            curves = first_seed_curves(a)
             alpha = min(0.1, 3.0 / max(len(curves), 1))  # 50 curves stay a haze behind the mean
             for curve in curves:
                 c = _as_float(curve)
@@ -235,4 +244,36 @@ def fig7_grid(results: dict, agents: list[str] | None = None, maps: list[str] | 
     for i, agent in enumerate(agents):
         for j, m in enumerate(maps):
             fig7_trajectory(results, m, agent, ax=axes[i, j], **kw)
+    return fig
+
+
+def sweep_panels(x: list, panels: dict[str, list[tuple[float, float, float]]], *, xlabel: str, log_x: bool = False,
+                 baselines: dict[str, dict[str, float]] | None = None) -> Figure:
+    """One panel per measured quantity against a swept setting, mean and 95 % interval as error bars.
+
+    Args:
+      x: the settings (numbers, drawn on a log axis with ``log_x``, or names, drawn in order).
+      panels: ``{panel title: [(mean, lo, hi) per setting]}``.
+      xlabel: the settings' axis label.
+      baselines: ``{panel title: {label: value}}`` drawn as horizontal lines (the control, the heuristic).
+    """
+    fig, axes = _grid(1, len(panels), (4.2, 3.4))
+    pos = np.asarray(x, float) if log_x else np.arange(len(x))
+    for ax, (title, values) in zip(axes[0], panels.items()):
+        v = np.asarray(values, float).reshape(-1, 3)
+        # A point estimate may sit outside its percentile interval (a skewed bootstrap): no negative bars.
+        err = np.clip(np.stack([v[:, 0] - v[:, 1], v[:, 2] - v[:, 0]]), 0.0, None)
+        ax.errorbar(pos, v[:, 0], yerr=np.where(np.isfinite(err), err, 0.0), fmt="o-", color=AGENT_COLOURS[1],
+                    capsize=3, lw=1.2)
+        for j, (label, value) in enumerate((baselines or {}).get(title, {}).items()):
+            ax.axhline(value, color=AGENT_COLOURS[(j + 2) % len(AGENT_COLOURS)], ls="--", lw=1.0, label=label)
+        if (baselines or {}).get(title):
+            ax.legend(fontsize=7, frameon=False)
+        if log_x:
+            ax.set_xscale("log")
+        else:
+            ax.set_xticks(pos, [str(s) for s in x])
+        ax.set_xlabel(xlabel)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
     return fig

@@ -222,7 +222,7 @@ def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
     assert len(eps) >= 3
     for e in eps:
         ret, learn, n = float(e["return"]), float(e["learn_return"]), int(e["length"])
-        # R_F alone takes values in {1, -0.05, -100}; the learner's return adds tanh(1 / H) on
+        # R_F alone takes values in {1, -0.05, -100}; the learner's return adds tanh(1 / exp(H)) on
         # each non-collision step, so the two differ by at most one per such step.
         steps_ok = n - int(e["collision"])
         assert abs(learn - ret) <= steps_ok + 1e-3
@@ -233,7 +233,7 @@ def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
     per_episode = load_step_logs(str(tmp_path / "aug"), "entropy")[0]
     assert [len(v) for v in per_episode] == [int(e["length"]) for e in eps]
     for e, h in zip(eps, per_episode):
-        bonus = np.tanh(1.0 / h.astype(np.float64))
+        bonus = np.tanh(1.0 / np.exp(h.astype(np.float64)))  # the entropy's reward form, exp(H)
         if int(e["collision"]):
             bonus = bonus[:-1]
         np.testing.assert_allclose(float(e["learn_return"]) - float(e["return"]), bonus.sum(), rtol=1e-3, atol=1e-2)

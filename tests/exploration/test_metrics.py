@@ -12,10 +12,14 @@ from activeslam.exploration.metrics import (
     coverage_vs_distance,
     decisions_to,
     diff_ci,
+    diff_replicates,
     distance_driven,
     episode_table,
     held,
+    holm,
+    interval,
     mean_ci,
+    p_value,
     verdict,
 )
 
@@ -199,3 +203,47 @@ def test_verdict():
     assert verdict(np.nan, np.nan) == "inconclusive"
     with pytest.raises(ValueError):
         verdict(0.1, 0.2, direction=0)
+
+
+def _reps(share_below: float, n: int = 10_000, direction: int = +1) -> np.ndarray:
+    """Replicates with exactly ``share_below`` of them on the far side of zero from ``direction``."""
+    k = round(share_below * n)
+    return direction * np.concatenate([-np.ones(k), np.ones(n - k)])
+
+
+def test_p_value_and_interval_agree():
+    r = _reps(0.005)
+    assert p_value(r) == pytest.approx(0.01)
+    assert interval(r, 0.98)[0] > 0  # 1 % in each tail: the 50 negatives sit below it
+    assert interval(r, 0.995)[0] < 0  # 0.25 % tails reach them
+    assert p_value(np.zeros(100)) == 1.0 and p_value(np.empty(0)) == 1.0
+    assert p_value(-r) == p_value(r)
+
+
+def test_diff_replicates_give_diff_ci():
+    rng = np.random.default_rng(3)
+    x, y, g = rng.normal(1, 1, 40), rng.normal(0, 1, 40), np.arange(40) % 4
+    for paired in (True, False):
+        d, reps = diff_replicates(x, y, 500, 7, groups=g, paired=paired)
+        assert (d, *interval(reps)) == diff_ci(x, y, 500, 7, groups=g, paired=paired)
+
+
+def test_holm_three_verdicts_and_its_step_down():
+    # p = 0.001, 0.03, 0.04 at levels 0.05/3, 0.05/2, 0.05: the first rejects, the second not,
+    # so the third is inconclusive too although its own 95 % interval excludes zero.
+    claims = holm([{"replicates": _reps(0.0005), "direction": +1, "name": "a"},
+                   {"replicates": _reps(0.015), "direction": +1, "name": "b"},
+                   {"replicates": _reps(0.02), "direction": +1, "name": "c"}])
+    assert [c["name"] for c in claims] == ["a", "b", "c"]
+    assert [c["rank"] for c in claims] == [1, 2, 3]
+    assert [c["verdict"] for c in claims] == ["held", "inconclusive", "inconclusive"]
+    assert claims[2]["lo"] > 0  # excluded zero at its own level; Holm's step-down stops it
+    np.testing.assert_allclose([c["p_holm"] for c in claims], [0.003, 0.06, 0.06])
+    np.testing.assert_allclose([c["confidence"] for c in claims], [1 - 0.05 / 3, 1 - 0.05 / 2, 0.95])
+    # Without correction each would be held at 95 %; Holm also passes all three when each p is low enough.
+    claims = holm([{"replicates": _reps(0.005), "direction": +1}, {"replicates": _reps(0.01), "direction": +1},
+                   {"replicates": _reps(0.02, direction=-1), "direction": +1}])
+    assert [c["verdict"] for c in claims] == ["held", "held", "not held"]
+    # An effect claimed negative and measured negative is held; zero is inconclusive.
+    claims = holm([{"replicates": -np.ones(100), "direction": -1}, {"replicates": np.zeros(100), "direction": -1}])
+    assert [c["verdict"] for c in claims] == ["held", "inconclusive"]

@@ -55,10 +55,12 @@ def test_collision_gets_no_uncertainty_bonus_and_resets_the_filter(aug_env):
 
 def test_criterion_choice_changes_the_reward():
     env = ActiveSLAMEnv(slam=True, reward="aug", criterion="entropy", coverage=False)
-    params = env.make_params("env1", eta=1.0)
+    params = env.make_params("env1", eta=1e-4)
     obs, state = env.reset(jax.random.key(0), params)
     obs, state, reward, _, _, info = env.step(jax.random.key(1), state, 0, params)
-    assert float(reward) == pytest.approx(1.0 + math.tanh(1.0 / float(info.criteria["entropy"])), rel=1e-5)
+    h = float(info.criteria["entropy"])
+    assert h < 0  # this filter's Σ: a negative entropy, hence R_aug's f = exp(H) > 0
+    assert float(reward) == pytest.approx(1.0 + math.tanh(1e-4 / math.exp(h)), rel=1e-5)
 
 
 def test_vmapped_slam_step_compiles_once():
