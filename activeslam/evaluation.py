@@ -394,14 +394,13 @@ def _load_sources(workdirs: Sequence[str], names: dict[str, str] | None) -> list
 def _group_key(source: _Source):
     """Sources whose greedy policy is the same function of a same-shaped state share a program."""
     agent = source.policy.agent
-    config = getattr(agent, "config", None)
-    shape = config.shape_key() if hasattr(config, "shape_key") else config
     view = source.greedy_states
     leaves = tuple((tuple(x.shape[1:]), str(x.dtype)) for x in jax.tree.leaves(view))
     # Every run is evaluated on R_F with the filter on, so D3QN and D3QN‡ (R_aug) share a program; a
     # learner with a greedy view (the network's parameters alone) shares it whatever its training
     # settings (initialisation, margin term, replay).
-    shape = None if hasattr(agent, "greedy_view") else shape
+    config = getattr(agent, "config", None)
+    shape = None if hasattr(agent, "greedy_view") else config.shape_key() if hasattr(config, "shape_key") else config
     return (type(agent).__name__, repr(shape), repr(getattr(agent, "network", None)),
             jax.tree.structure(view), leaves, repr(_eval_config(source, {})))
 

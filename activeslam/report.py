@@ -60,6 +60,11 @@ def _episodes(results: dict, map_name: str, label: str) -> dict | None:
     return entry.get("per_episode") if entry else None
 
 
+def _seed_groups(per_episode: dict) -> np.ndarray:
+    """The trained seed of each episode, in ``_flat``'s order (the bootstrap's groups)."""
+    return np.repeat(per_episode["seed"], [len(v) for v in per_episode["success"]])
+
+
 def _pairs(results: dict, map_name: str, a: str, b: str) -> tuple[dict, dict, bool, np.ndarray, tuple]:
     """The per-episode entries of ``a`` and ``b``, whether their episodes pair up (the same run
     seeds and episode count: common random numbers, so episode ``i`` of seed ``s`` starts alike),
@@ -69,8 +74,7 @@ def _pairs(results: dict, map_name: str, a: str, b: str) -> tuple[dict, dict, bo
         if e is None:
             raise ValueError(f"{label} in {map_name}: the results hold no per-episode values (an evaluation from "
                              "before they were recorded, or no such agent); evaluate again")
-    ga = np.repeat(ea["seed"], [len(v) for v in ea["success"]])
-    gb = np.repeat(eb["seed"], [len(v) for v in eb["success"]])
+    ga, gb = _seed_groups(ea), _seed_groups(eb)
     paired = ea["seed"] == eb["seed"] and [len(v) for v in ea["success"]] == [len(v) for v in eb["success"]]
     return ea, eb, paired, ga, (ga, gb)
 
@@ -128,8 +132,7 @@ def episode_comparison(results: dict, map_name: str, a: str, b: str, key: str = 
 def episode_mean(results: dict, map_name: str, label: str, key: str = "success", seed: int = 0) -> tuple:
     """(mean, lo, hi): a per-episode number of one agent with its 95 % interval (seeds, then episodes)."""
     e = _episodes(results, map_name, label)
-    groups = np.repeat(e["seed"], [len(v) for v in e[key]])
-    return metrics.mean_ci(_flat(e, key), N_BOOT, seed, groups=groups)
+    return metrics.mean_ci(_flat(e, key), N_BOOT, seed, groups=_seed_groups(e))
 
 
 def dopt_table(results: dict, ours: str = "D3QN‡", base: str = "D3QN") -> tuple[str, dict]:

@@ -349,10 +349,12 @@ def policies_section(rows: list[dict], machine: str, command: str) -> str:
     return "\n".join(lines)
 
 
-def write_section(name: str, text: str, path: pathlib.Path = DOC) -> None:
+def write_section(name: str, text: str, path: pathlib.Path = DOC,
+                  header: str = "# Benchmarks\n\nEvery figure here comes from `python -m experiments.benchmark`.\n") -> None:
+    """Replace (or append) section ``name`` of the Markdown file ``path``; a new file starts with ``header``."""
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     block = f"{start}\n{text}\n{end}"
-    doc = path.read_text() if path.exists() else "# Benchmarks\n\nEvery figure here comes from `python -m experiments.benchmark`.\n"
+    doc = path.read_text() if path.exists() else header
     if start in doc:
         doc = re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: block, doc, flags=re.S)
     else:

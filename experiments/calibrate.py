@@ -22,6 +22,7 @@ from experiments.cli import ArgumentParser
 
 DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "SWEEPS.md"
 DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "SWEEPS.md"
+HEADER = "# R_aug's η and criterion\n"  # of a SWEEPS.md written anew (--out)
 
 
 def markdown(rows: list[dict], machine: str, command: str, paper_eta: dict) -> str:
@@ -87,10 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     command = "python -m experiments.calibrate " + " ".join(argv if argv is not None else sys.argv[1:])
     text = markdown(rows, machine_info(), command.strip(), paper_eta)
     path = DOC if args.docs else pathlib.Path(args.out)
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text("# R_aug's η and criterion\n")
-    write_section("calibration", text, path)
+    write_section("calibration", text, path, header=HEADER)
     print(f"wrote {path}")
     return 0
 

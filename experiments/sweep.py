@@ -31,6 +31,7 @@ import pathlib
 import sys
 import time
 
+from experiments.calibrate import HEADER
 from experiments.cli import ArgumentParser
 from experiments.reproduce import CALIBRATED, flags, run_step
 from experiments.reproduce import evaluate as evaluate_steps
@@ -239,9 +240,7 @@ def main(argv: list[str] | None = None) -> int:
                               seeds="all", wall_s=results["wall_s"], kept=results.get("kept", False)))
     command = "python -m experiments.sweep" + (" --quick" if args.quick else "") + (" --docs" if args.docs else "")
     text = markdown(rows, results, command, time.time() - t0, protocol_rows, figs, str(doc.parent))
-    if not doc.exists():
-        doc.write_text("# R_aug's η and criterion\n")
-    write_section("sweep", text, doc)
+    write_section("sweep", text, doc, header=HEADER)
     print(f"report: {doc}")
     return 0
 
