@@ -144,13 +144,13 @@ def _ci(v: tuple, scale: float = 1.0, digits: int = 1) -> str:
 
 
 def markdown(rows: list[dict], results: dict, command: str, wall_s: float, protocol_rows: list[dict],
-             figures: dict[str, str], base: str) -> str:
+             figures: dict[str, str], base: str, commit: str | None = None) -> str:
     from activeslam import report
 
     control_sr = report.episode_mean(results, MAP, CONTROL, "success")
     control_ret = report.episode_mean(results, MAP, CONTROL, "return")
     heur_sr = report.episode_mean(results, MAP, "heuristic", "success")
-    lines = [f"Command: `{command}`  ", f"Machine: {results['machine']}  ",
+    lines = [f"Command: `{command}`  ", f"Machine: {results['machine']}  ", *([f"Commit: {commit}  "] if commit else []),
              f"Wall time: {sum(p['wall_s'] for p in protocol_rows) / 60:.1f} min for the steps below; this invocation "
              f"ran {wall_s / 60:.1f} min  ",
              f"Evaluation: greedy, SLAM on, {results['config']['episodes']} episodes per trained seed in "
@@ -225,8 +225,10 @@ def main(argv: list[str] | None = None) -> int:
     sizes = QUICK if args.quick else FULL
     out = args.out or os.path.join("runs", "sweep-quick" if args.quick else "sweep")
     doc = DOC if args.docs else pathlib.Path(out) / "SWEEPS.md"
+    from activeslam.runs.machine import source_commit
+
     os.makedirs(out, exist_ok=True)
-    t0 = time.time()
+    t0, commit = time.time(), source_commit()
     steps = protocol(sizes)
     for step in steps:
         step["cfg"]["seed"] = args.seed
@@ -239,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     protocol_rows.append(dict(name="evaluate", what="greedy evaluation, SLAM on", flags="--maps env1,env2,env3",
                               seeds="all", wall_s=results["wall_s"], kept=results.get("kept", False)))
     command = "python -m experiments.sweep" + (" --quick" if args.quick else "") + (" --docs" if args.docs else "")
-    text = markdown(rows, results, command, time.time() - t0, protocol_rows, figs, str(doc.parent))
+    text = markdown(rows, results, command, time.time() - t0, protocol_rows, figs, str(doc.parent), commit)
     write_section("sweep", text, doc, header=HEADER)
     print(f"report: {doc}")
     return 0

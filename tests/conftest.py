@@ -3,16 +3,40 @@
 XLA's CPU code takes a few memory maps per kernel, and the suite compiles hundreds of
 programs; kept all at once in one process they pass the kernel's limit on memory maps
 (``vm.max_map_count``, 65,530 by default) and a later compilation dies with a segmentation
-fault. Each module compiles what it needs again.
+fault. Each module compiles what it needs again, from XLA's persistent compilation cache: the
+suite shares one cache folder for the session (its child processes too, notebooks and CLIs),
+so a program any module compiled before is read back instead of compiled again.
 """
 
 import gc
+import os
+import shutil
+import tempfile
 
 import jax
 import pytest
 
 from activeslam import evaluation
 from activeslam.exploration import bench
+
+_CACHE_ENV = {"JAX_COMPILATION_CACHE_DIR": None, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.5"}
+
+
+def pytest_configure(config):
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # the caller chose a cache: keep it
+        return
+    folder = tempfile.mkdtemp(prefix="activeslam-xla-cache-")
+    config._activeslam_xla_cache = folder
+    env = dict(_CACHE_ENV, JAX_COMPILATION_CACHE_DIR=folder)
+    os.environ.update(env)  # inherited by the subprocesses tests start
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+
+
+def pytest_unconfigure(config):
+    folder = getattr(config, "_activeslam_xla_cache", None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True, scope="module")

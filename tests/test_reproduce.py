@@ -13,6 +13,7 @@ from nbclient import NotebookClient
 
 from activeslam import report
 from activeslam.exploration import metrics
+from activeslam.runs.machine import source_commit
 from experiments import reproduce
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -29,6 +30,7 @@ def quick(tmp_path_factory):
 def test_quick_protocol_writes_every_table_and_figure(quick):
     out, _ = quick
     text = (out / "RESULTS.md").read_text()
+    assert f"Commit: {source_commit()}  " in text.splitlines()
     for heading in ["## Protocol", "## Table 3", "## D-opt of D3QN‡ against D3QN", "## The paper's claims",
                     "## Does the uncertainty reward change behaviour beyond the survival bonus?", "## Figures"]:
         assert heading in text

@@ -1,9 +1,10 @@
-"""The machine a run or a benchmark ran on, in one line (its CPU, JAX and load)."""
+"""The machine a run or a benchmark ran on, in one line (its CPU, JAX and load), and the commit of the code."""
 
 from __future__ import annotations
 
 import os
 import platform
+import subprocess
 
 import jax
 
@@ -26,3 +27,21 @@ def machine_info() -> str:
         f"{cpu}; {os.cpu_count()} cores; Python {platform.python_version()}; "
         f"jax {jax.__version__} on {jax.default_backend()} ({devices}); {load}"
     )
+
+
+def source_commit() -> str:
+    """The git commit of this checkout's code (``activeslam/`` and ``experiments/``), with
+    " + uncommitted changes" when those differ from it; "unknown" outside a git checkout."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", "-C", root, *args], capture_output=True, text=True, timeout=30)
+
+    try:
+        head = git("rev-parse", "--short=10", "HEAD")
+        if head.returncode != 0:
+            return "unknown (not a git checkout)"
+        dirty = git("status", "--porcelain", "--", "activeslam", "experiments").stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (git not available)"
+    return head.stdout.strip() + (" + uncommitted changes" if dirty else "")
