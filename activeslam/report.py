@@ -271,17 +271,19 @@ def survival_answer(claims: list[dict], saturation: dict[str, float]) -> str:
 
 def write_report(path: str, results: dict, figures: dict[str, str], *, command: str, wall_s: float,
                  protocol: list[dict], notes: list[str] | None = None, title: str = "Reproduction of Placed & Castellanos (2020)",
-                 saturation: dict[str, float] | None = None, commit: str | None = None) -> str:
+                 saturation: dict[str, float] | None = None, commit: str | None = None,
+                 machine: str | None = None) -> str:
     """Write the Markdown report to ``path``; ``figures`` maps a caption to a PNG path (made relative
     to the report), ``protocol`` lists the training steps (name, flags, wall time), ``saturation``
     the share of each D3QN‡ variant's training steps where its term was above 0.99, ``commit`` the
-    code's commit when the command started (:func:`activeslam.runs.machine.source_commit`)."""
+    code's commit and ``machine`` the machine line (its load) when the command started
+    (:mod:`activeslam.runs.machine`; default: the evaluation's, taken when it started)."""
     base = os.path.dirname(os.path.abspath(path))
     aug = [a for a in results["agents"] if a.startswith("D3QN‡") or a == CONTROL]
     dopt_md = "\n\n".join(dopt_table(results, ours=a)[0] for a in aug)
     claims = check_claims(results)
     lines = [f"# {title}", "",
-             f"Command: `{command}`  ", f"Machine: {results['machine']}  ",
+             f"Command: `{command}`  ", f"Machine: {machine or results['machine']}  ",
              *([f"Commit: {commit}  "] if commit else []),
              f"Wall time: {sum(p['wall_s'] for p in protocol) / 60:.1f} min for the protocol's steps (the sum of "
              f"the table below"

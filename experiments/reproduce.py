@@ -171,10 +171,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed < 0:
         print("error: --seed must be >= 0", file=sys.stderr)
         return 2
-    from activeslam.runs.machine import source_commit
+    from activeslam.runs.machine import machine_info, source_commit
 
     os.makedirs(out, exist_ok=True)
-    t0, commit = time.time(), source_commit()
+    t0, commit, machine = time.time(), source_commit(), machine_info()  # the load before the protocol's own
     steps = protocol(sizes, args.beyond)
     for step in steps:
         step["cfg"]["seed"] = args.seed
@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     results = evaluate(out, sizes, args.seed, {name: label for name, label in LABELS.items() if name in trained})
     command = ("python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
                + (" --docs" if args.docs else ""))
-    write(report, out, results, steps, command, time.time() - t0, commit)
+    write(report, out, results, steps, command, time.time() - t0, commit, machine)
     print(f"report: {report}")
     return 0
 
@@ -223,7 +223,7 @@ def evaluate(out: str, sizes: dict, seed: int, labels: dict[str, str | None], ma
 
 
 def write(report: str, out: str, results: dict, steps: list[dict], command: str, wall_s: float,
-          commit: str | None = None) -> None:
+          commit: str | None = None, machine: str | None = None) -> None:
     import numpy as np
 
     from activeslam.report import write_report
@@ -293,7 +293,7 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
                  "heuristic with no margin term), and the heuristic and random policies run the same episodes: "
                  "compare them to see how much of each score is the heuristic's.")
     write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes,
-                 saturation=saturation, commit=commit)
+                 saturation=saturation, commit=commit, machine=machine)
 
 
 if __name__ == "__main__":

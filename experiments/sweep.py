@@ -13,7 +13,8 @@ protocol, each step a training workdir under ``--out`` (default ``runs/sweep``,
 4. ``crit_t``, ``crit_a``, ``crit_e``, ``crit_entropy``: D3QN‡ with each other criterion as f (Eq.
    1-5, the entropy as exp(H)), each at its own calibrated η (D-opt's is step 3's median point);
 5. the greedy evaluation with the SLAM on of every run and of the heuristic and random policies on
-   the same episodes, env1-3, 10 episodes per seed;
+   the same episodes in env3 (where the paper makes its claims, and the only map the sweep
+   reports), 10 episodes per seed;
 6. ``SWEEPS.md``'s sweep section (``--docs``: the project's docs/SWEEPS.md) with figures: per η
    and per criterion, the success rate in env3, the step-matched D-opt reduction against D3QN+ and
    the extrinsic return, each with its 95 % interval, the share of training steps where the term
@@ -144,17 +145,17 @@ def _ci(v: tuple, scale: float = 1.0, digits: int = 1) -> str:
 
 
 def markdown(rows: list[dict], results: dict, command: str, wall_s: float, protocol_rows: list[dict],
-             figures: dict[str, str], base: str, commit: str | None = None) -> str:
+             figures: dict[str, str], base: str, commit: str | None = None, machine: str | None = None) -> str:
     from activeslam import report
 
     control_sr = report.episode_mean(results, MAP, CONTROL, "success")
     control_ret = report.episode_mean(results, MAP, CONTROL, "return")
     heur_sr = report.episode_mean(results, MAP, "heuristic", "success")
-    lines = [f"Command: `{command}`  ", f"Machine: {results['machine']}  ", *([f"Commit: {commit}  "] if commit else []),
+    lines = [f"Command: `{command}`  ", f"Machine: {machine or results['machine']}  ", *([f"Commit: {commit}  "] if commit else []),
              f"Wall time: {sum(p['wall_s'] for p in protocol_rows) / 60:.1f} min for the steps below; this invocation "
              f"ran {wall_s / 60:.1f} min  ",
              f"Evaluation: greedy, SLAM on, {results['config']['episodes']} episodes per trained seed in "
-             f"{', '.join(results['maps'])}; the numbers below are {MAP}'s", "",
+             f"{', '.join(results['maps'])}", "",
              "| step | what | flags | seeds | wall (s) |", "|---|---|---|---|---|"]
     for p in protocol_rows:
         lines.append(f"| {p['name']} | {p['what']} | `{p['flags']}` | {p['seeds']} | {p['wall_s']:.0f}"
@@ -225,23 +226,23 @@ def main(argv: list[str] | None = None) -> int:
     sizes = QUICK if args.quick else FULL
     out = args.out or os.path.join("runs", "sweep-quick" if args.quick else "sweep")
     doc = DOC if args.docs else pathlib.Path(out) / "SWEEPS.md"
-    from activeslam.runs.machine import source_commit
+    from activeslam.runs.machine import machine_info, source_commit
 
     os.makedirs(out, exist_ok=True)
-    t0, commit = time.time(), source_commit()
+    t0, commit, machine = time.time(), source_commit(), machine_info()  # the load before the sweep's own
     steps = protocol(sizes)
     for step in steps:
         step["cfg"]["seed"] = args.seed
         step["wall_s"] = run_step(step, out, sizes, progress=not args.no_progress)
-    results = evaluate_steps(out, sizes, args.seed, labels())
+    results = evaluate_steps(out, sizes, args.seed, labels(), maps=(MAP,))
     rows = settings(out, results)
     figs = draw(rows, results, str(doc.parent / "figures"))
     protocol_rows = [dict(name=s["name"], what=s["what"], flags=flags({k: v for k, v in s["cfg"].items() if k != "seed"}),
                           seeds=s["cfg"]["seeds"], wall_s=s["wall_s"], kept=s.get("kept", False)) for s in steps]
-    protocol_rows.append(dict(name="evaluate", what="greedy evaluation, SLAM on", flags="--maps env1,env2,env3",
+    protocol_rows.append(dict(name="evaluate", what="greedy evaluation, SLAM on", flags=f"--maps {MAP}",
                               seeds="all", wall_s=results["wall_s"], kept=results.get("kept", False)))
     command = "python -m experiments.sweep" + (" --quick" if args.quick else "") + (" --docs" if args.docs else "")
-    text = markdown(rows, results, command, time.time() - t0, protocol_rows, figs, str(doc.parent), commit)
+    text = markdown(rows, results, command, time.time() - t0, protocol_rows, figs, str(doc.parent), commit, machine)
     write_section("sweep", text, doc, header=HEADER)
     print(f"report: {doc}")
     return 0

@@ -22,6 +22,8 @@ def quick(tmp_path_factory):
 def test_quick_sweep_writes_both_tables_with_verdicts_and_figures(quick):
     text = (quick / "SWEEPS.md").read_text()
     assert "<!-- sweep:start -->" in text
+    # Evaluated where the sweep reports, env3 only.
+    assert list(json.loads((quick / "results.json").read_text())["maps"]) == [sweep.MAP]
     tables = re.split(r"\*\*(?:η sweep|Criterion sweep)", text)
     assert len(tables) == 3
     eta_rows = [r for r in tables[1].splitlines() if re.match(r"\| \d+ % \|", r)]
