@@ -19,7 +19,7 @@ import pytest
 from activeslam import evaluation
 from activeslam.exploration import bench
 
-_CACHE_ENV = {"JAX_COMPILATION_CACHE_DIR": None, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.5"}
+MIN_COMPILE_S = 0.5  # programs that compile faster are not worth a file
 
 
 def pytest_configure(config):
@@ -27,10 +27,10 @@ def pytest_configure(config):
         return
     folder = tempfile.mkdtemp(prefix="activeslam-xla-cache-")
     config._activeslam_xla_cache = folder
-    env = dict(_CACHE_ENV, JAX_COMPILATION_CACHE_DIR=folder)
-    os.environ.update(env)  # inherited by the subprocesses tests start
+    # In the environment for the subprocesses tests start (CLIs, notebook kernels), and here.
+    os.environ.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=str(MIN_COMPILE_S))
     jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
 
 
 def pytest_unconfigure(config):
