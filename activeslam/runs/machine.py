@@ -29,10 +29,11 @@ def machine_info() -> str:
     )
 
 
-def source_commit() -> str:
-    """The git commit of this checkout's code (``activeslam/`` and ``experiments/``), with
-    " + uncommitted changes" when those differ from it; "unknown" outside a git checkout."""
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+def source_commit(root: str | None = None) -> str:
+    """The git commit of the checkout at ``root`` (default: this code's), with " + uncommitted
+    changes" when its ``activeslam/`` or ``experiments/`` differ from it; "unknown" outside a
+    git checkout."""
+    root = root or os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
     def git(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["git", "-C", root, *args], capture_output=True, text=True, timeout=30)

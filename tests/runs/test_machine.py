@@ -17,11 +17,20 @@ def test_machine_line_names_cores_jax_and_load():
     assert re.search(r"load average \d+\.\d at start", line)
 
 
-def test_the_commit_is_this_checkout_and_says_when_the_code_differs():
-    head = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short=10", "HEAD"], capture_output=True, text=True)
-    if head.returncode != 0:
-        pytest.skip("not a git checkout")
-    dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "--", "activeslam", "experiments"],
-                           capture_output=True, text=True).stdout.strip()
-    assert source_commit() == head.stdout.strip() + (" + uncommitted changes" if dirty else "")
-    assert re.fullmatch(r"[0-9a-f]{10}( \+ uncommitted changes)?", source_commit())
+def test_the_commit_names_head_and_says_when_the_code_differs(tmp_path):
+    assert source_commit(str(tmp_path)) == "unknown (not a git checkout)"
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(git + ["init", "-q"], check=True)
+    (tmp_path / "activeslam").mkdir()
+    (tmp_path / "activeslam" / "a.py").write_text("x = 1\n")
+    subprocess.run(git + ["add", "-A"], check=True)
+    subprocess.run(git + ["commit", "-qm", "one"], check=True)
+    head = subprocess.run(git + ["rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    assert source_commit(str(tmp_path)) == head[:10]
+    (tmp_path / "notes.txt").write_text("not code")  # outside activeslam/ and experiments/: still clean
+    assert source_commit(str(tmp_path)) == head[:10]
+    (tmp_path / "activeslam" / "a.py").write_text("x = 2\n")
+    assert source_commit(str(tmp_path)) == head[:10] + " + uncommitted changes"
+    # This checkout's own code: a commit of ten hex digits.
+    if subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD"], capture_output=True).returncode == 0:
+        assert re.fullmatch(r"[0-9a-f]{10}( \+ uncommitted changes)?", source_commit())
