@@ -4,8 +4,6 @@ import os
 import re
 import subprocess
 
-import pytest
-
 from activeslam.runs.machine import machine_info, source_commit
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
