@@ -45,6 +45,8 @@ LABELS = {"dqn": "DQN", "ddqn": "DDQN", "d3qn": "D3QN", "d3qn_aug": "D3QN‡", "
 # (activeslam.runs.calibration: 0.5 at the median heuristic decision in env1) puts it in tanh's
 # sensitive range. Q-learning's entropy reward takes it too (f = exp(H): with η = 1 it is constant).
 CALIBRATED = "calibrated"
+FIG6_AGENTS = ("DQN", "DDQN", "D3QN", "D3QN‡", "D3QN+", "heuristic")
+"""Fig. 6's agents: the paper's four, the control and the heuristic (eleven curves are unreadable)."""
 MAPS = ("env1", "env2", "env3")
 
 
@@ -248,8 +250,10 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
                  for a in ("DQN", "DDQN", "D3QN") if a in env2}
     figs["Fig. 5: DQN† retraining in env2, beside the greedy test returns of the agents trained in env1"] = save_figure(
         tp.fig5_retraining(os.path.join(out, "dqn_env2"), baselines), os.path.join(fig_dir, "fig5_retraining.png"))
-    figs["Fig. 6: D-opt per step, mean and 95 % CI over the evaluation episodes"] = eval_figures.save_figure(
-        eval_figures.fig6_grid(results), os.path.join(fig_dir, "fig6_dopt.png"))
+    shown = [a for a in FIG6_AGENTS if all(a in m["agents"] for m in results["maps"].values())]
+    figs[f"Fig. 6: D-opt per step, mean and 95 % CI over the evaluation episodes ({', '.join(shown)}; every agent's "
+         "numbers are in the tables)"] = eval_figures.save_figure(
+        eval_figures.fig6_grid(results, agents=shown, background=False), os.path.join(fig_dir, "fig6_dopt.png"))
     figs["Fig. 7: first evaluation episode of seed 0: start (red circle), trajectory (arrows), resampling "
          "(black stars), 95 % xy uncertainty ellipses (yellow); top D3QN, bottom D3QN‡"] = eval_figures.save_figure(
         eval_figures.fig7_grid(results, agents=["D3QN", "D3QN‡"]), os.path.join(fig_dir, "fig7_maps.png"))

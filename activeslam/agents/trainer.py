@@ -361,10 +361,14 @@ class Trainer:
         params = self.env_params if params is None else params
         # A finished run's environments are held: their state comes back unchanged (the
         # task does it without copying its particle maps).
-        obs, env_state, reward, terminated, truncated, info = jax.vmap(
-            self.train_env.step_held, in_axes=(0, 0, 0, None, None))(
-            jax.random.split(key, self.config.num_envs), run.env_state, action, params, ~active
-        )
+        keys = jax.random.split(key, self.config.num_envs)
+        if self.config.num_envs == 1:  # the chunk's carry holds the one env's state (see _packed)
+            out = self.train_env.step_held(keys[0], run.env_state, action[0], params, ~active)
+            env_state = out[1]
+            obs, _, reward, terminated, truncated, info = jax.tree.map(lambda a: a[None], out)
+        else:
+            obs, env_state, reward, terminated, truncated, info = jax.vmap(
+                self.train_env.step_held, in_axes=(0, 0, 0, None, None))(keys, run.env_state, action, params, ~active)
         learn_reward = reward.astype(jnp.float32)
         return {"obs": obs.astype(jnp.float32), "env_state": env_state, "learn_reward": learn_reward,
                 "reward": _info_value(info.step, "extrinsic_reward", learn_reward).astype(jnp.float32),
@@ -420,13 +424,24 @@ class Trainer:
             jax.lax.cond((t + 1) % every == 0, lambda: jax.debug.callback(self._tick, t + 1, self._count(run)),
                          lambda: None)
 
+    def _packed(self, run: RunState, unpack: bool = False) -> RunState:
+        """The run as a chunk's scan carries it: with one env, its env state without the env
+        axis (and back, ``unpack``). A size-1 axis in the carry lets XLA's CPU layout
+        assignment give the particle maps a permuted layout, and every step then copies them
+        (measured: 4x slower SLAM training); ``_env_step`` steps such a state unbatched."""
+        if self.config.num_envs != 1:
+            return run
+        fix = (lambda a: a[None]) if unpack else (lambda a: a[0])
+        return run.replace(env_state=jax.tree.map(fix, run.env_state))
+
     def _chunk(self, run: RunState, params: Any, steps: int) -> tuple[RunState, StepLog]:
         def body(r, t):
             r, log = self._step(r, params)
             self._report(r, t)
             return r, log
 
-        return jax.lax.scan(body, run, jnp.arange(steps), length=steps)
+        run, logs = jax.lax.scan(body, self._packed(run), jnp.arange(steps), length=steps)
+        return self._packed(run, unpack=True), logs
 
     def _eval_tick(self, t):
         if self.on_eval_progress is not None:
@@ -573,8 +588,8 @@ class RolloutTrainer(Trainer):
                                 updated=logs.updated.at[-1].set(active))
             return r, logs
 
-        run, logs = jax.lax.scan(iteration, run, jnp.arange(steps // length))
-        return run, jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), logs)
+        run, logs = jax.lax.scan(iteration, self._packed(run), jnp.arange(steps // length))
+        return self._packed(run, unpack=True), jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), logs)
 
 
 def episodes_from_logs(logs: StepLog, env_steps_before: np.ndarray, num_envs: int, step_before: int = 0) -> list[dict]:
