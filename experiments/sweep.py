@@ -5,8 +5,9 @@ protocol, each step a training workdir under ``--out`` (default ``runs/sweep``,
 ``runs/sweep-quick`` with ``--quick``):
 
 1. ``d3qn``: D3QN with R_F (Eq. 11) in env1, 500 episodes, 5 seeds: every other run starts here;
-2. ``d3qn_more``: the control D3QN+, trained on for 250 episodes with R_F;
-3. ``eta``: D3QN‡ (R_aug, Eq. 12, f = D-opt) trained on for 250 episodes at 5 values of η in one
+2. ``d3qn_more``: the control D3QN+, trained on for 100 episodes with R_F (the reproduction trains
+   D3QN‡ for 250: the sweep screens nine settings on a shorter budget, to run within the hour);
+3. ``eta``: D3QN‡ (R_aug, Eq. 12, f = D-opt) trained on for 100 episodes at 5 values of η in one
    program (5 seeds each, the runs of a seed under one key): the η at which ``tanh(η / D-opt)``
    is 0.5 at the 5, 25, 50, 75 and 95 % percentiles of D-opt over heuristic episodes in env1
    (``activeslam.runs.calibration``; the 50 % one is the calibrated η);
@@ -37,7 +38,7 @@ from experiments.cli import ArgumentParser
 from experiments.reproduce import CALIBRATED, flags, run_step
 from experiments.reproduce import evaluate as evaluate_steps
 
-FULL = dict(episodes=500, on_episodes=250, seeds=5, eval_episodes=10, chunk_steps=10_000)
+FULL = dict(episodes=500, on_episodes=100, seeds=5, eval_episodes=10, chunk_steps=10_000)
 QUICK = dict(episodes=12, on_episodes=4, seeds=2, eval_episodes=2, chunk_steps=1_000)
 OTHER_CRITERIA = ("t", "a", "e", "entropy")
 CRITERION_LABELS = {"t": "T-opt", "a": "A-opt", "d": "D-opt", "e": "E-opt", "entropy": "exp(entropy)"}

@@ -428,7 +428,7 @@ class Trainer:
         """The run as a chunk's scan carries it: with one env, its env state without the env
         axis (and back, ``unpack``). A size-1 axis in the carry lets XLA's CPU layout
         assignment give the particle maps a permuted layout, and every step then copies them
-        (measured: 4x slower SLAM training); ``_env_step`` steps such a state unbatched."""
+        (SLAM training measured 2.2x slower); ``_env_step`` steps such a state unbatched."""
         if self.config.num_envs != 1:
             return run
         fix = (lambda a: a[None]) if unpack else (lambda a: a[0])
