@@ -272,12 +272,13 @@ def survival_answer(claims: list[dict], saturation: dict[str, float]) -> str:
 def write_report(path: str, results: dict, figures: dict[str, str], *, command: str, wall_s: float,
                  protocol: list[dict], notes: list[str] | None = None, title: str = "Reproduction of Placed & Castellanos (2020)",
                  saturation: dict[str, float] | None = None, commit: str | None = None,
-                 machine: str | None = None) -> str:
+                 machine: str | None = None, best_setting: str | None = None) -> str:
     """Write the Markdown report to ``path``; ``figures`` maps a caption to a PNG path (made relative
     to the report), ``protocol`` lists the training steps (name, flags, wall time), ``saturation``
     the share of each D3QN‡ variant's training steps where its term was above 0.99, ``commit`` the
     code's commit and ``machine`` the machine line (its load) when the command started
-    (:mod:`activeslam.runs.machine`; default: the evaluation's, taken when it started)."""
+    (:mod:`activeslam.runs.machine`; default: the evaluation's, taken when it started) and
+    ``best_setting`` a paragraph naming the best η and criterion of a sweep (a section of its own)."""
     base = os.path.dirname(os.path.abspath(path))
     aug = [a for a in results["agents"] if a.startswith("D3QN‡") or a == CONTROL]
     dopt_md = "\n\n".join(dopt_table(results, ours=a)[0] for a in aug)
@@ -314,6 +315,8 @@ def write_report(path: str, results: dict, figures: dict[str, str], *, command: 
               "only when every seed meets it.", "", claims_table(claims), "",
               "## Does the uncertainty reward change behaviour beyond the survival bonus?", "",
               survival_answer(claims, saturation or {})]
+    if best_setting:
+        lines += ["", "## The best η and criterion", "", best_setting]
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
     lines += ["", "## Figures", ""]

@@ -15,7 +15,9 @@ The protocol, each step a training workdir under ``--out`` (default ``runs/repro
 6. ``RESULTS.md`` in ``--out`` (with ``--docs``: the project's docs/RESULTS.md)
    with Table 3 beside the paper's, the D-opt of D3QN‡ against D3QN, the paper's claims
    checked (held / not held / inconclusive, Holm-corrected bootstrap intervals:
-   ``activeslam.report.check_claims``), and Figures 3-7 as PNGs in ``figures/`` beside it.
+   ``activeslam.report.check_claims``), the best η and criterion of the sweep in ``--sweep``
+   (``python -m experiments.sweep``, read, not run: the two take over an hour together), and
+   Figures 3-7 as PNGs in ``figures/`` beside it.
 
 Interrupted? Run the same command again: finished steps are kept, a step with a checkpoint
 resumes from it (bit-identical to an uninterrupted run), and an evaluation that finished
@@ -26,12 +28,13 @@ report and figures are always redrawn.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
 
 from experiments.cli import ArgumentParser
+from experiments.protocol import CALIBRATED, MAPS, evaluate, flags, run_step
+from experiments.sweep import cited as sweep_cited
 
 FULL = dict(episodes=500, on_episodes=250, retrain_episodes=65, ql_pre_episodes=100, ql_episodes=200, seeds=5,
             ql_seeds=1, eval_episodes=10, chunk_steps=10_000)
@@ -40,14 +43,8 @@ QUICK = dict(episodes=12, on_episodes=4, retrain_episodes=4, ql_pre_episodes=6, 
 LABELS = {"dqn": "DQN", "ddqn": "DDQN", "d3qn": "D3QN", "d3qn_aug": "D3QN‡", "d3qn_more": "D3QN+", "dqn_env2": "DQN†",
           "dqn_paper": "DQN (paper init)", "ddqn_paper": "DDQN (paper init)", "d3qn_paper": "D3QN (paper init)",
           "d3qn_aug_cal": "D3QN‡ η calibrated"}
-# Beyond the paper: with our filter's Σ, D-opt is ~1e-5 along an episode, so the paper's η = 0.01
-# makes tanh(η / D-opt) ≈ 1 (the uncertainty term is a constant); the calibrated η
-# (activeslam.runs.calibration: 0.5 at the median heuristic decision in env1) puts it in tanh's
-# sensitive range. Q-learning's entropy reward takes it too (f = exp(H): with η = 1 it is constant).
-CALIBRATED = "calibrated"
 FIG6_AGENTS = ("DQN", "DDQN", "D3QN", "D3QN‡", "D3QN+", "heuristic")
 """Fig. 6's agents: the paper's four, the control and the heuristic (eleven curves are unreadable)."""
-MAPS = ("env1", "env2", "env3")
 
 
 def protocol(sizes: dict, beyond: bool = False) -> list[dict]:
@@ -89,69 +86,6 @@ def protocol(sizes: dict, beyond: bool = False) -> list[dict]:
     ]
 
 
-def flags(cfg: dict) -> str:
-    out = []
-    for k, v in cfg.items():
-        if k == "chunk_steps":
-            continue
-        if v is True:
-            out.append(f"--{k.replace('_', '-')}")
-        else:
-            out.append(f"--{k.replace('_', '-')} {os.path.basename(v) if k == 'init_from' else v}")
-    return " ".join(out)
-
-
-def run_step(step: dict, out: str, sizes: dict, progress: bool) -> float:
-    """Train one step (or resume it, or keep it if done); returns its training wall time (s)."""
-    from activeslam.runs.config import ExperimentConfig, has_checkpoint, load_config
-    from activeslam.runs.experiment import run_experiment
-
-    workdir = os.path.join(out, step["name"])
-    # The train CLI's defaults otherwise: a step is exactly `python -m experiments.train FLAGS`.
-    cfg = dict(step["cfg"], chunk_steps=sizes["chunk_steps"])
-    if "init_from" in cfg:
-        cfg["init_from"] = os.path.join(out, cfg["init_from"])
-    if CALIBRATED in (cfg.get("eta"), cfg.get("etas")):  # the rule's η for this step's map and criterion
-        from activeslam.runs.calibration import calibrate_config, rule_text
-
-        sweep = cfg.get("etas") == CALIBRATED
-        stored = load_config(workdir) if os.path.exists(os.path.join(workdir, "config.json")) else None
-        if stored is not None and (stored.eta_rule or "").startswith("calibrated"):
-            cfg.update(eta=stored.eta, etas=stored.etas, eta_rule=stored.eta_rule)  # computed when the step started
-        else:
-            c = calibrate_config(ExperimentConfig(**dict(cfg, eta=None, etas=None)))
-            if sweep:
-                cfg.update(etas=tuple(c["etas"]), eta=None)
-            else:
-                cfg["eta"] = c["eta"]
-            cfg["eta_rule"] = rule_text(c, sweep=sweep)
-    config = ExperimentConfig(**cfg)
-    summary_path = os.path.join(workdir, "summary.json")
-    if os.path.exists(os.path.join(workdir, "config.json")):
-        stored = load_config(workdir).to_json()
-        mine = config.resolved().to_json()
-        diff = [k for k in mine if k != "init_from" and stored.get(k) != mine[k]]
-        if diff:
-            raise SystemExit(f"error: {workdir} holds another run ({diff[0]}={stored.get(diff[0])!r}, the protocol "
-                             f"wants {mine[diff[0]]!r}); remove it or choose another --out")
-    if os.path.exists(summary_path):
-        with open(summary_path) as f:
-            wall = json.load(f)["wall_s"]
-        print(f"[{step['name']}] done before ({wall:.0f} s): kept")
-        step["kept"] = True
-        return wall
-    resume = has_checkpoint(workdir)
-    if not resume and os.path.exists(os.path.join(workdir, "config.json")):
-        import shutil
-
-        print(f"[{step['name']}] interrupted before its first checkpoint: starting it again")
-        shutil.rmtree(workdir)
-    print(f"[{step['name']}] {step['what']}: {flags(step['cfg'])}" + (" (resuming)" if resume else ""))
-    summary = run_experiment(config, workdir, resume=resume, progress=progress,
-                             print_fn=lambda s: None)
-    return summary["wall_s"]
-
-
 def main(argv: list[str] | None = None) -> int:
     p = ArgumentParser(prog="python -m experiments.reproduce", description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="the same protocol, tiny: a few episodes, 2 seeds")
@@ -161,11 +95,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--beyond", action="store_true", help="also train and evaluate D3QN‡ with the calibrated eta "
                    "(tanh(eta / D-opt) is 0.5 at the median decision of heuristic episodes in env1), where R_aug's "
                    "uncertainty term is not saturated for this filter (beyond the paper; about 20 min more)")
+    p.add_argument("--sweep", default=None, metavar="DIR", help="folder of a finished python -m experiments.sweep "
+                   "(its --out; default runs/sweep[-quick]): the report names its best eta and criterion, or says "
+                   "it is not measured when DIR holds none")
     p.add_argument("--seed", type=int, default=0, help="first training seed and the evaluation seed (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     sizes = QUICK if args.quick else FULL
     out = args.out or os.path.join("runs", "reproduce-quick" if args.quick else "reproduce")
+    sweep = args.sweep or os.path.join("runs", "sweep-quick" if args.quick else "sweep")
+    if args.sweep is not None and not os.path.isdir(args.sweep):
+        p.error(f"--sweep {args.sweep}: no such folder")
     if args.docs:
         report = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "RESULTS.md")
     else:
@@ -185,47 +125,13 @@ def main(argv: list[str] | None = None) -> int:
     results = evaluate(out, sizes, args.seed, {name: label for name, label in LABELS.items() if name in trained})
     command = ("python -m experiments.reproduce" + (" --quick" if args.quick else "") + (" --beyond" if args.beyond else "")
                + (" --docs" if args.docs else ""))
-    write(report, out, results, steps, command, time.time() - t0, commit, machine)
+    write(report, out, results, steps, command, time.time() - t0, commit, machine, sweep=sweep)
     print(f"report: {report}")
     return 0
 
 
-def evaluate(out: str, sizes: dict, seed: int, labels: dict[str, str | None], maps: tuple = MAPS) -> dict:
-    """The greedy evaluation of the steps ``labels`` names (``{step name: display label, or None
-    for the run's own agent labels}``) and of the baseline policies on the same episodes, in
-    ``maps``; kept when ``OUT/results.json`` is newer than every step it covers and was made
-    with the same workdirs, maps, episodes, seed and policies."""
-    from activeslam.evaluation import evaluate_workdirs, load_results, write_results
-    from activeslam.report import BASELINES
-
-    t = time.time()
-    workdirs = [os.path.join(out, name) for name in labels]
-    names = {os.path.join(out, name): label for name, label in labels.items() if label is not None}
-    path = os.path.join(out, "results.json")
-    if os.path.exists(path):
-        kept = load_results(path)
-        c = kept["config"]
-        newest = max(os.path.getmtime(os.path.join(w, "summary.json")) for w in workdirs)
-        if (c["workdirs"] == workdirs and c["maps"] == list(maps) and c["episodes"] == sizes["eval_episodes"]
-                and c["seed"] == seed and c.get("policies") == list(BASELINES)
-                and c.get("policy_seeds") == list(range(seed, seed + sizes["seeds"])) and os.path.getmtime(path) > newest
-                and "wall_s" in kept):
-            print(f"[evaluate] done before ({kept['wall_s']:.0f} s): kept")
-            kept["kept"] = True
-            return kept
-    shown = [label or name for name, label in labels.items()]
-    print(f"[evaluate] {', '.join(shown)}, and the {' and '.join(BASELINES)} policies, in {', '.join(maps)}: "
-          f"{sizes['eval_episodes']} greedy episodes per seed, SLAM on")
-    # The policies run the episodes of every trained seed (their keys): paired with the agents'.
-    results = evaluate_workdirs(workdirs, list(maps), sizes["eval_episodes"], seed=seed, names=names,
-                                policies=list(BASELINES), policy_seeds=list(range(seed, seed + sizes["seeds"])))
-    results["wall_s"] = time.time() - t
-    write_results(results, os.path.join(out, "results.json"))
-    return results
-
-
 def write(report: str, out: str, results: dict, steps: list[dict], command: str, wall_s: float,
-          commit: str | None = None, machine: str | None = None) -> None:
+          commit: str | None = None, machine: str | None = None, sweep: str | None = None) -> None:
     import numpy as np
 
     from activeslam.report import write_report
@@ -296,8 +202,13 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
                  "'(paper init)' are trained as the paper does (DQN and DDQN from random weights, D3QN from the "
                  "heuristic with no margin term), and the heuristic and random policies run the same episodes: "
                  "compare them to see how much of each score is the heuristic's.")
+    best = sweep_cited(sweep) if sweep else None
+    if best is None:
+        best = (f"Not measured: {f'`{sweep}` holds' if sweep else 'this run was given'} no finished sweep. Run "
+                "`python -m experiments.sweep` (the η and criterion sweeps against the control), then this command "
+                "again: its finished steps and evaluation are kept, so it only redraws the report.")
     write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes,
-                 saturation=saturation, commit=commit, machine=machine)
+                 saturation=saturation, commit=commit, machine=machine, best_setting=best)
 
 
 if __name__ == "__main__":

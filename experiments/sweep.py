@@ -35,8 +35,8 @@ import time
 
 from experiments.calibrate import HEADER
 from experiments.cli import ArgumentParser
-from experiments.reproduce import CALIBRATED, flags, run_step
-from experiments.reproduce import evaluate as evaluate_steps
+from experiments.protocol import CALIBRATED, flags, run_step
+from experiments.protocol import evaluate as evaluate_steps
 
 FULL = dict(episodes=500, on_episodes=100, seeds=5, eval_episodes=10, chunk_steps=10_000)
 QUICK = dict(episodes=12, on_episodes=4, seeds=2, eval_episodes=2, chunk_steps=1_000)
@@ -141,6 +141,55 @@ def best(rows: list[dict]) -> dict | None:
     return max(kept, key=lambda r: r["reduction"][0]) if kept else None
 
 
+def best_text(rows: list[dict]) -> str:
+    """The best setting (:func:`best`) with its intervals against the control, in words."""
+    b = best(rows)
+    if b is None:
+        return "none: every setting's success rate is significantly below the control's."
+    return (f"**{CRITERION_LABELS[b['criterion']]} at η = {b['eta']:.3g}**, D-opt reduction {_ci(b['reduction'], 100)} % "
+            f"against {CONTROL} ({b['dopt_verdict']}), success rate {_ci(b['sr_diff'], 100)} points against it.")
+
+
+def cited(out: str) -> str | None:
+    """The sweep in ``out`` as the reproduction's report cites it: its protocol in brief, the best
+    setting by :data:`BEST_RULE` with its intervals, and whether any setting's D-opt claim holds;
+    None when ``out`` holds no finished sweep (no ``results.json``, as after an interrupted one).
+
+    The reproduction does not run the sweep (together they take over an hour): it reads it."""
+    from activeslam.evaluation import load_results
+    from activeslam.runs.config import load_config
+
+    path = os.path.join(out, "results.json")
+    if not os.path.exists(path):
+        return None
+    results = load_results(path)
+    if CONTROL not in results["agents"] or not os.path.exists(os.path.join(out, "eta", "config.json")):
+        raise SystemExit(f"error: {out} holds no sweep's results (no {CONTROL} or no η runs): "
+                         "give the folder of python -m experiments.sweep --out")
+    rows = settings(out, results)
+    eta = load_config(os.path.join(out, "eta"))
+    held = [r for r in rows[:-1] if r["dopt_verdict"] == "held"]
+    text = (f"The sweep in `{out}` (`python -m experiments.sweep`, its tables in SWEEPS.md): {len(eta.etas)} values "
+            f"of η with f = D-opt and {len(OTHER_CRITERIA)} more criteria, {eta.seeds} seeds each, every run "
+            f"trained on with R_aug for {eta.episodes} episodes from the D3QN seeds, against its own control "
+            f"{CONTROL} trained on as long with R_F; {results['config']['episodes']} greedy episodes per seed in "
+            f"{MAP}, verdicts Holm-corrected across the sweep's tests. By {BEST_RULE}, the best is "
+            f"{best_text(rows)} ")
+    b = best(rows)
+    if b is not None:
+        text += ("Its success rate is significantly above the control's. " if b["sr_verdict"] == "held" else
+                 "Its success-rate difference is inconclusive after Holm, which the rule admits (it excludes only a "
+                 "significantly lower one). ")
+    if held:
+        text += ("D-opt is significantly lower than the control's for " + ", ".join(
+            f"{CRITERION_LABELS[r['criterion']]} at η = {r['eta']:.3g}" for r in held) + ".")
+    else:
+        text += ("No setting's D-opt is significantly lower than the control's, so this is the screen's best "
+                 "point estimate, not a finding: at no η and no criterion tried is the uncertainty reward shown to "
+                 "lower D-opt.")
+    return text
+
+
 def _ci(v: tuple, scale: float = 1.0, digits: int = 1) -> str:
     return f"{scale * v[0]:.{digits}f} [{scale * v[1]:.{digits}f}, {scale * v[2]:.{digits}f}]"
 
@@ -176,11 +225,7 @@ def markdown(rows: list[dict], results: dict, command: str, wall_s: float, proto
                          f"{_ci(r['sr'], 100)} | {_ci(r['sr_diff'], 100)} ({r['sr_verdict']}) | "
                          f"{_ci(r['reduction'], 100)} | {r['dopt_verdict']} | {_ci(r['ret'])} | {_ci(r['ret_diff'])} |")
         lines.append("")
-    b = best(rows)
-    lines += [f"Best setting, by {BEST_RULE}: " + (
-        f"**{CRITERION_LABELS[b['criterion']]} at η = {b['eta']:.3g}**, D-opt reduction {_ci(b['reduction'], 100)} % "
-        f"against {CONTROL} ({b['dopt_verdict']}), success rate {_ci(b['sr_diff'], 100)} points against it."
-        if b else "none: every setting's success rate is significantly below the control's."), ""]
+    lines += [f"Best setting, by {BEST_RULE}: {best_text(rows)}", ""]
     for caption, path in figures.items():
         rel = os.path.relpath(os.path.abspath(path), base)
         lines += [f"**{caption}**", "", f"![{caption}]({rel})", ""]

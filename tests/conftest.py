@@ -46,3 +46,15 @@ def _release_compiled_programs():
     evaluation.release_compiled()
     jax.clear_caches()
     gc.collect()
+
+
+@pytest.fixture(scope="session")
+def sweep_quick(tmp_path_factory):
+    """``python -m experiments.sweep --quick`` run once for the session (its tests and the
+    reproduction's report, which cites it)."""
+    from experiments import sweep
+
+    out = tmp_path_factory.mktemp("sweep")
+    assert sweep.main(["--quick", "--out", str(out), "--no-progress"]) == 0
+    return out
+

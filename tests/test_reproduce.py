@@ -23,7 +23,8 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     t = time.perf_counter()
-    assert reproduce.main(["--quick", "--out", str(out), "--no-progress"]) == 0
+    assert reproduce.main(["--quick", "--out", str(out), "--sweep", str(tmp_path_factory.mktemp("no-sweep")),
+                           "--no-progress"]) == 0
     return out, time.perf_counter() - t
 
 
@@ -32,8 +33,11 @@ def test_quick_protocol_writes_every_table_and_figure(quick):
     text = (out / "RESULTS.md").read_text()
     assert f"Commit: {source_commit()}  " in text.splitlines()
     for heading in ["## Protocol", "## Table 3", "## D-opt of D3QN‡ against D3QN", "## The paper's claims",
-                    "## Does the uncertainty reward change behaviour beyond the survival bonus?", "## Figures"]:
+                    "## Does the uncertainty reward change behaviour beyond the survival bonus?",
+                    "## The best η and criterion", "## Figures"]:
         assert heading in text
+    # No sweep in --sweep: the report says so rather than naming a setting.
+    assert text.split("## The best η and criterion")[1].split("##")[0].strip().startswith("Not measured: ")
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", text)
     assert sorted(os.path.basename(f)[:4] for f in figures) == ["fig3", "fig4", "fig5", "fig6", "fig7"]
     for f in figures:
@@ -70,6 +74,20 @@ def test_rerunning_keeps_finished_steps(quick, capsys):
     assert "[evaluate] done before" in printed
     results = json.loads((out / "results.json").read_text())
     assert results["config"]["episodes"] == reproduce.QUICK["eval_episodes"]
+
+
+def test_the_report_names_the_sweeps_best_setting(quick, sweep_quick):
+    out, _ = quick
+    assert reproduce.main(["--quick", "--out", str(out), "--sweep", str(sweep_quick), "--no-progress"]) == 0
+    section = (out / "RESULTS.md").read_text().split("## The best η and criterion")[1].split("\n## ")[0]
+    # The same setting, intervals and verdicts as the sweep's own report, by the same stated rule.
+    best = next(line for line in (sweep_quick / "SWEEPS.md").read_text().splitlines() if line.startswith("Best setting, by "))
+    rule, named = best.removeprefix("Best setting, by ").split(": ", 1)
+    assert f"By {rule}, the best is {named}" in section
+    assert re.search(r"\d+ greedy episodes per seed in env3", section)
+    # A folder that holds another command's results is refused, not misread.
+    with pytest.raises(SystemExit, match="holds no sweep's results"):
+        reproduce.main(["--quick", "--out", str(out), "--sweep", str(out), "--no-progress"])
 
 
 def test_a_step_holding_another_run_is_refused(quick, tmp_path):

@@ -12,11 +12,9 @@ from experiments import sweep
 VERDICTS = {"held", "not held", "inconclusive"}
 
 
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sweep")
-    assert sweep.main(["--quick", "--out", str(out), "--no-progress"]) == 0
-    return out
+@pytest.fixture()
+def quick(sweep_quick):
+    return sweep_quick
 
 
 def test_quick_sweep_writes_both_tables_with_verdicts_and_figures(quick):
