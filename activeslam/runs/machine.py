@@ -9,17 +9,36 @@ import subprocess
 import jax
 
 
+def cpu_name(cpuinfo: str | None = None) -> str:
+    """The CPU's model name and, on x86, its family, model and widest vector extension (XLA
+    compiles for what the CPU has: two machines both named "AMD EPYC" can differ threefold in
+    speed, and in numerics); ``cpuinfo`` is the text of /proc/cpuinfo (default: read it)."""
+    if cpuinfo is None:
+        try:
+            with open("/proc/cpuinfo") as f:
+                cpuinfo = f.read()
+        except OSError:
+            cpuinfo = ""
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        key, sep, value = line.partition(":")
+        if not sep:
+            if fields:
+                break  # the first processor is enough
+            continue
+        fields.setdefault(key.strip(), value.strip())
+    name = fields.get("model name") or platform.processor() or platform.machine()
+    if "cpu family" not in fields:
+        return name
+    flags = set(fields.get("flags", "").split())
+    simd = next((f.upper() for f in ("avx512f", "avx2", "avx") if f in flags), "no AVX")
+    return f"{name} (x86 family {fields['cpu family']} model {fields.get('model', '?')}, {simd})"
+
+
 def machine_info() -> str:
-    """One line describing the CPU, core count, Python, JAX, its devices and the load."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    """One line describing the CPU (:func:`cpu_name`), core count, Python, JAX, its devices and
+    the load."""
+    cpu = cpu_name()
     devices = ", ".join(sorted({d.device_kind for d in jax.devices()}))
     # The load average says whether other work shared the machine during the run.
     load = "load average {:.1f} at start".format(os.getloadavg()[0]) if hasattr(os, "getloadavg") else ""

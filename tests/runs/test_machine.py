@@ -4,7 +4,7 @@ import os
 import re
 import subprocess
 
-from activeslam.runs.machine import machine_info, source_commit
+from activeslam.runs.machine import cpu_name, machine_info, source_commit
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -13,6 +13,16 @@ def test_machine_line_names_cores_jax_and_load():
     line = machine_info()
     assert f"{os.cpu_count()} cores" in line and "jax " in line
     assert re.search(r"load average \d+\.\d at start", line)
+
+
+def test_the_cpu_is_named_with_its_family_model_and_vector_width():
+    zen2 = ("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 23\nmodel\t\t: 49\nmodel name\t: AMD EPYC\n"
+            "flags\t\t: fpu sse2 avx avx2 fma\n\nprocessor\t: 1\nmodel name\t: other\n")
+    assert cpu_name(zen2) == "AMD EPYC (x86 family 23 model 49, AVX2)"
+    zen4 = zen2.replace("cpu family\t: 23", "cpu family\t: 25").replace("avx2", "avx2 avx512f")
+    assert cpu_name(zen4) == "AMD EPYC (x86 family 25 model 49, AVX512F)"
+    # No x86 fields (an ARM machine's cpuinfo): the name alone.
+    assert "family" not in cpu_name("processor\t: 0\nBogoMIPS\t: 50.00\n")
 
 
 def test_the_commit_names_head_and_says_when_the_code_differs(tmp_path):
