@@ -130,6 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def fig6_agents(results: dict) -> list[str]:
+    """The agents of :data:`FIG6_AGENTS` that ``results`` holds on every map (what Fig. 6 draws)."""
+    return [a for a in FIG6_AGENTS if all(a in m["agents"] for m in results["maps"].values())]
+
+
 def write(report: str, out: str, results: dict, steps: list[dict], command: str, wall_s: float,
           commit: str | None = None, machine: str | None = None, sweep: str | None = None) -> None:
     import numpy as np
@@ -156,7 +161,7 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
                  for a in ("DQN", "DDQN", "D3QN") if a in env2}
     figs["Fig. 5: DQN† retraining in env2, beside the greedy test returns of the agents trained in env1"] = save_figure(
         tp.fig5_retraining(os.path.join(out, "dqn_env2"), baselines), os.path.join(fig_dir, "fig5_retraining.png"))
-    shown = [a for a in FIG6_AGENTS if all(a in m["agents"] for m in results["maps"].values())]
+    shown = fig6_agents(results)
     figs[f"Fig. 6: D-opt per step, mean and 95 % CI over the evaluation episodes ({', '.join(shown)}; every agent's "
          "numbers are in the tables)"] = eval_figures.save_figure(
         eval_figures.fig6_grid(results, agents=shown, background=False), os.path.join(fig_dir, "fig6_dopt.png"))
@@ -204,7 +209,7 @@ def write(report: str, out: str, results: dict, steps: list[dict], command: str,
                  "compare them to see how much of each score is the heuristic's.")
     best = sweep_cited(sweep) if sweep else None
     if best is None:
-        best = (f"Not measured: {f'`{sweep}` holds' if sweep else 'this run was given'} no finished sweep. Run "
+        best = (f"Not measured: `{sweep or 'no folder'}` holds no finished sweep. Run "
                 "`python -m experiments.sweep` (the η and criterion sweeps against the control), then this command "
                 "again: its finished steps and evaluation are kept, so it only redraws the report.")
     write_report(report, results, figs, command=command, wall_s=wall_s, protocol=protocol_rows, notes=notes,
