@@ -6,10 +6,16 @@ noise plus a 0.02 rad/m yaw bias under each noise seed, runs the filter (5 parti
 cells, the offline runner's defaults, as ``python -m experiments.slam_log``) and reports the
 median and worst ATE over the seeds, dead reckoning's, and the throughput. Writes the table
 as a section of ``runs/benchmarks/SLAM.md`` (``--out``), or of docs/SLAM.md with ``--docs``.
+
+``--corruption TRANS ROT BIAS`` sets the odometry corruption (default 0.05 0.05 0.02).
+``--split-bias`` also runs the filter under the corruption's two parts alone, the random
+noise (TRANS ROT 0) and the yaw bias (0 0 BIAS), and writes a second table (section
+``real-logs-bias``): which part of the corruption a log fails on.
 """
 
 from __future__ import annotations
 
+import math
 import pathlib
 import sys
 
@@ -25,6 +31,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("log_dir", help="folder holding the NAME-corrected.log.gz files")
     parser.add_argument("--seeds", default="0,1,2,3,4", help="odometry-corruption seeds (default %(default)s)")
     parser.add_argument("--particles", type=int, default=5, help="particles (default 5)")
+    parser.add_argument("--corruption", type=float, nargs=3, metavar=("TRANS", "ROT", "BIAS"), default=None,
+                        help="odometry corruption: noise per metre, per radian, yaw bias in rad per metre "
+                        "(default 0.05 0.05 0.02)")
+    parser.add_argument("--usable-range", type=float, default=None, metavar="M",
+                        help="longest reading used (m; default: gmapping's maxUrange, 80, capped by each log's no-return "
+                        "value)")
+    parser.add_argument("--split-bias", action="store_true", help="also run the noise alone and the bias alone "
+                        "(three times the runs) and write their table")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/SLAM.md instead")
@@ -35,10 +49,22 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
     if not seeds or args.particles < 1:
         parser.error("--seeds needs at least one seed and --particles at least 1")
+    if args.corruption is not None and not all(math.isfinite(c) and c >= 0 for c in args.corruption):
+        parser.error(f"--corruption needs three finite numbers >= 0, got {args.corruption}")
+    if args.usable_range is not None and not (math.isfinite(args.usable_range) and args.usable_range > 0):
+        parser.error(f"--usable-range must be a positive number of metres, got {args.usable_range}")
     if not pathlib.Path(args.log_dir).is_dir():
         parser.error(f"{args.log_dir}: not a folder")
 
-    from activeslam.bench.real_logs import LOGS, log_path, markdown, real_log_table
+    from activeslam.bench.real_logs import (
+        CORRUPTION,
+        LOGS,
+        bias_markdown,
+        bias_split,
+        log_path,
+        markdown,
+        real_log_table,
+    )
     from activeslam.runs.machine import machine_info
 
     if not any(log_path(args.log_dir, name).exists() for name in LOGS):
@@ -49,13 +75,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name} noise seed {seed}: ATE {summary['ate_filter']['rmse']:.3f} m, dead reckoning "
               f"{summary['ate_dead_reckoning']['rmse']:.2f} m, {summary['scans_per_s']:.0f} scans/s", flush=True)
 
-    rows = real_log_table(args.log_dir, seeds, args.particles, on_run=on_run)
+    corruption = tuple(args.corruption) if args.corruption is not None else CORRUPTION
+    rows = real_log_table(args.log_dir, seeds, args.particles, corruption=corruption, usable_range=args.usable_range,
+                          on_run=on_run)
     command = "python -m experiments.real_logs LOG_DIR " + " ".join(
         a for a in (argv if argv is not None else sys.argv[1:]) if a != args.log_dir)
     per_seed = "; ".join(f"{r['log']} " + " / ".join(f"{a:.3f}" for a in r["ate"]) for r in rows)
     text = "\n".join([
-        f"Command: `{command.strip()}`. Machine: {machine}. Noise seeds {', '.join(map(str, seeds))}; "
-        f"{args.particles} particles; filter seed 0.",
+        f"Command: `{command.strip()}`. Machine: {machine}. Corruption {' / '.join(f'{c:g}' for c in corruption)} "
+        f"(translation, rotation, yaw bias); noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; "
+        "filter seed 0.",
         "",
         markdown(rows),
         "",
@@ -64,6 +93,22 @@ def main(argv: list[str] | None = None) -> int:
     path = DOC if args.docs else pathlib.Path(args.out)
     write_section("real-logs", text, path)
     print(text)
+    if args.split_bias:
+        parts = bias_split(corruption)
+        tables = {"both": rows}
+        for name in ("noise only", "bias only"):
+            tables[name] = real_log_table(args.log_dir, seeds, args.particles, corruption=parts[name],
+                                          usable_range=args.usable_range, on_run=on_run)
+        split = "\n".join([
+            f"Command: `{command.strip()}`. Machine: {machine}. Columns: the corruption {' / '.join(f'{c:g}' for c in parts['both'])}, "
+            f"its noise alone ({' / '.join(f'{c:g}' for c in parts['noise only'])}), its yaw bias alone "
+            f"({' / '.join(f'{c:g}' for c in parts['bias only'])}); noise seeds {', '.join(map(str, seeds))}; "
+            f"{args.particles} particles; filter seed 0.",
+            "",
+            bias_markdown(tables),
+        ])
+        write_section("real-logs-bias", split, path)
+        print(split)
     print(f"wrote {path}")
     return 0
 

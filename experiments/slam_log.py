@@ -86,7 +86,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--noise-seed", type=int, default=0, help="seed of the odometry corruption")
     ap.add_argument("--seed", type=int, default=0, help="seed of the filter")
     ap.add_argument("--resolution", type=POSITIVE, default=0.05, help="grid cell size (m)")
-    ap.add_argument("--usable-range", type=POSITIVE, default=30.0, help="longest reading used (m)")
+    ap.add_argument("--usable-range", type=POSITIVE, default=80.0,
+                    help="longest reading used (m; default %(default)s, gmapping's maxUrange; the log's no-return "
+                    "value caps it)")
     ap.add_argument(
         "--resample-threshold",
         type=FRACTION,

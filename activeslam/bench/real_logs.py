@@ -41,6 +41,7 @@ def real_log_table(
     logs=LOGS,
     corruption=CORRUPTION,
     filter_seed: int = 0,
+    usable_range: float | None = None,
     on_run=None,
 ) -> list[dict]:
     """Run the filter over every present log under every noise seed.
@@ -52,6 +53,8 @@ def real_log_table(
       logs: which logs (names), in row order.
       corruption: the odometry noise (``corrupt_odometry``).
       filter_seed: the filter's own PRNG seed (the same for every run).
+      usable_range: the longest reading used (m); None: the offline runner's default
+        (``activeslam.slam.host.LOG_USABLE_RANGE``).
       on_run: optional ``f(name, seed, summary)`` called after each run (progress).
     Returns:
       one dict per present log: ``log``, ``scans``, ``beams``, ``seeds``, ``ate`` (per seed,
@@ -70,8 +73,10 @@ def real_log_table(
             continue
         ate, dead, speed, resamples, nan, scans, beams = [], [], [], [], False, 0, 0
         for s in seeds:
+            extra = {} if usable_range is None else {"usable_range": float(usable_range)}
             summary, result, _ = run_carmen_log(
-                path, None, config=config, odom_noise=corruption, noise_seed=int(s), seed=filter_seed, return_result=True
+                path, None, config=config, odom_noise=corruption, noise_seed=int(s), seed=filter_seed, return_result=True,
+                **extra,
             )
             a = float(summary["ate_filter"]["rmse"])
             nan = nan or not math.isfinite(a) or not np.isfinite(result.mu).all()
@@ -100,6 +105,35 @@ def real_log_table(
             }
         )
     return rows
+
+
+def bias_split(corruption=CORRUPTION) -> dict:
+    """The corruption split into its parts: ``{"both": (t, r, b), "noise only": (t, r, 0),
+    "bias only": (0, 0, b)}`` (the runs of :func:`bias_markdown`'s columns)."""
+    t, r, b = (float(c) for c in corruption)
+    return {"both": (t, r, b), "noise only": (t, r, 0.0), "bias only": (0.0, 0.0, b)}
+
+
+def bias_markdown(tables: dict) -> str:
+    """A markdown table of the median (worst) ATE per log under each part of the corruption.
+
+    Args:
+      tables: column name -> ``real_log_table`` rows (``bias_split``'s keys, in that order),
+        the same logs in each.
+    """
+    names = list(tables)
+    lines = ["| log | " + " | ".join(f"{n}: median (worst) ATE" for n in names) + " |",
+             "|---|" + "---:|" * len(names)]
+    for k, row in enumerate(next(iter(tables.values()))):
+        cells = []
+        for n in names:
+            r = tables[n][k]
+            if r["log"] != row["log"]:
+                raise ValueError(f"the tables must list the same logs in the same order: {r['log']} vs {row['log']}")
+            flag = " (NaN)" if r["nan"] else ""
+            cells.append(f"{r['median_ate']:.3f} m ({r['worst_ate']:.3f} m){flag}")
+        lines.append(f"| {row['log']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def markdown(rows: list[dict]) -> str:

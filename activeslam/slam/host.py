@@ -64,14 +64,24 @@ def params_for_lidar(max_range, base: SLAMParams | None = None) -> SLAMParams:
 LOG_MOTION_NOISE = 0.05
 """Motion-model noise (srr = srt = str = stt) for the real logs (``params_for_log``)."""
 
+LOG_USABLE_RANGE = 80.0
+"""Longest reading matched and mapped in a real log (m): gmapping's ``maxUrange`` default,
+capped by the log's no-return value (``params_for_log``)."""
+
 
 def params_for_log(
-    max_reading: float, usable_range: float = 30.0, resample_threshold: float = 0.5, motion_noise: float = LOG_MOTION_NOISE
+    max_reading: float,
+    usable_range: float = LOG_USABLE_RANGE,
+    resample_threshold: float = 0.5,
+    motion_noise: float = LOG_MOTION_NOISE,
 ) -> SLAMParams:
     """Params for a real log: gmapping's defaults for offline logs.
 
     * no-return at the log's largest reading (81.83 m on Intel), readings beyond
-      ``usable_range`` (30 m) neither matched nor marked;
+      ``usable_range`` (gmapping's ``maxUrange``, 80 m: every return of these logs) neither
+      matched nor marked. A 30 m cap (this runner's earlier default) cut ACES's corridor
+      ends (its lidar reads up to 50 m): its median ATE over 5 noise seeds was 5.47 m
+      against 2.79 m uncapped (4 of the 5 seeds better);
     * no-return beams trace no free space (gmapping skips readings beyond its max range;
       through a window or an open door a no-return says little);
     * resampling at ``N_eff < n/2``: gmapping's own default. The paper's ``n/4`` (used in

@@ -30,7 +30,7 @@ import numpy as np
 from activeslam.slam import io, metrics
 from activeslam.slam.carmen import CarmenError, read_carmen
 from activeslam.slam.filter import filter_step, reset_filter
-from activeslam.slam.host import LOG_MOTION_NOISE, grid_for_trajectory, params_for_log
+from activeslam.slam.host import LOG_MOTION_NOISE, LOG_USABLE_RANGE, grid_for_trajectory, params_for_log
 from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
 from activeslam.world.sensors import noisy_odometry
 
@@ -289,7 +289,7 @@ def run_carmen_log(
     odom_noise=None,
     noise_seed: int = 0,
     seed: int = 0,
-    usable_range: float = 30.0,
+    usable_range: float = LOG_USABLE_RANGE,
     resample_threshold: float = 0.5,
     motion_noise: float = LOG_MOTION_NOISE,
     fov: float | None = None,

@@ -26,8 +26,8 @@ def _path(name):
     return path
 
 
-def _run(name, tmp_path, noise_seed=0):
-    summary = run_carmen_log(_path(name), tmp_path, odom_noise=CORRUPTION, noise_seed=noise_seed, seed=0, overwrite=True)
+def _run(name, tmp_path, noise_seed=0, corruption=CORRUPTION):
+    summary = run_carmen_log(_path(name), tmp_path, odom_noise=corruption, noise_seed=noise_seed, seed=0, overwrite=True)
     f, d = summary["ate_filter"], summary["ate_dead_reckoning"]
     print(
         f"\n{name} noise seed {noise_seed}: filter ATE {f['rmse']:.3f} m (max {f['max']:.2f}), dead reckoning "
@@ -49,14 +49,28 @@ def test_intel_with_corrupted_odometry(tmp_path):
 @pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
 def test_aces_over_noise_seeds(tmp_path):
     # Target (gmapping with 5 particles stays near 0.5 m): median <= 0.5 m, worst <= 1.0 m.
-    # Not reached yet: noise seeds 0..4 give 0.76, 5.47, 9.37, 16.58, 4.75 m (dead reckoning
-    # 29-33 m); only what holds is asserted: finite, and every seed beats dead reckoning.
+    # Not reached yet: noise seeds 0..4 give 0.32, 2.36, 9.77, 4.32, 2.79 m (dead reckoning
+    # 29-33 m); only what holds is asserted: finite, every seed beats dead reckoning, the best
+    # within 1 m. What fails is the yaw bias: test_the_noise_alone_is_corrected below.
     runs = [_run("aces", tmp_path, s) for s in range(5)]
     ates = [r["ate_filter"]["rmse"] for r in runs]
     print(f"aces: median {np.median(ates):.3f} m, worst {max(ates):.3f} m")
     assert all(math.isfinite(a) for a in ates)
     assert all(r["ate_filter"]["rmse"] < r["ate_dead_reckoning"]["rmse"] for r in runs)
     assert min(ates) <= 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
+@pytest.mark.parametrize("name, median_at_most", [("csail", 0.5), ("aces", 1.0)])
+def test_the_noise_alone_is_corrected(tmp_path, name, median_at_most):
+    # Without the 0.02 rad/m yaw bias (5 % / 5 % noise only) csail's median ATE is 0.25 m (worst
+    # 0.32) and ACES's 0.67 m (worst 2.05); with the bias alone, 18.7 m and 14.1 m (docs/SLAM.md).
+    runs = [_run(name, tmp_path, s, corruption=(0.05, 0.05, 0.0)) for s in range(5)]
+    ates = [r["ate_filter"]["rmse"] for r in runs]
+    print(f"{name}, noise alone: median {np.median(ates):.3f} m, worst {max(ates):.3f} m")
+    assert np.median(ates) <= median_at_most
+    assert all(r["ate_filter"]["rmse"] < r["ate_dead_reckoning"]["rmse"] for r in runs)
 
 
 @pytest.mark.slow
