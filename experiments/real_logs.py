@@ -26,6 +26,11 @@ DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "SLAM.md"
 DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "SLAM.md"
 
 
+def _slashed(corruption) -> str:
+    """``0.05 / 0.05 / 0.02``: a corruption as the tables' captions write it."""
+    return " / ".join(f"{c:g}" for c in corruption)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.real_logs", description=__doc__)
     parser.add_argument("log_dir", help="folder holding the NAME-corrected.log.gz files")
@@ -82,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         a for a in (argv if argv is not None else sys.argv[1:]) if a != args.log_dir)
     per_seed = "; ".join(f"{r['log']} " + " / ".join(f"{a:.3f}" for a in r["ate"]) for r in rows)
     text = "\n".join([
-        f"Command: `{command.strip()}`. Machine: {machine}. Corruption {' / '.join(f'{c:g}' for c in corruption)} "
+        f"Command: `{command.strip()}`. Machine: {machine}. Corruption {_slashed(corruption)} "
         f"(translation, rotation, yaw bias); noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; "
         "filter seed 0.",
         "",
@@ -100,10 +105,9 @@ def main(argv: list[str] | None = None) -> int:
             tables[name] = real_log_table(args.log_dir, seeds, args.particles, corruption=parts[name],
                                           usable_range=args.usable_range, on_run=on_run)
         split = "\n".join([
-            f"Command: `{command.strip()}`. Machine: {machine}. Columns: the corruption {' / '.join(f'{c:g}' for c in parts['both'])}, "
-            f"its noise alone ({' / '.join(f'{c:g}' for c in parts['noise only'])}), its yaw bias alone "
-            f"({' / '.join(f'{c:g}' for c in parts['bias only'])}); noise seeds {', '.join(map(str, seeds))}; "
-            f"{args.particles} particles; filter seed 0.",
+            f"Command: `{command.strip()}`. Machine: {machine}. Columns: the corruption {_slashed(parts['both'])}, "
+            f"its noise alone ({_slashed(parts['noise only'])}), its yaw bias alone ({_slashed(parts['bias only'])}); "
+            f"noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; filter seed 0.",
             "",
             bias_markdown(tables),
         ])

@@ -62,10 +62,12 @@ def real_log_table(
       ``scans_per_s`` (median), ``resamples`` (per seed), ``nan`` (whether any run's
       trajectory or ATE was not finite).
     """
+    from activeslam.slam.host import LOG_USABLE_RANGE
     from activeslam.slam.offline import run_carmen_log
     from activeslam.slam.types import SLAMConfig
 
     config = SLAMConfig(n_particles=particles)
+    usable_range = LOG_USABLE_RANGE if usable_range is None else float(usable_range)
     rows = []
     for name in logs:
         path = log_path(log_dir, name)
@@ -73,10 +75,9 @@ def real_log_table(
             continue
         ate, dead, speed, resamples, nan, scans, beams = [], [], [], [], False, 0, 0
         for s in seeds:
-            extra = {} if usable_range is None else {"usable_range": float(usable_range)}
             summary, result, _ = run_carmen_log(
-                path, None, config=config, odom_noise=corruption, noise_seed=int(s), seed=filter_seed, return_result=True,
-                **extra,
+                path, None, config=config, odom_noise=corruption, noise_seed=int(s), seed=filter_seed,
+                usable_range=usable_range, return_result=True,
             )
             a = float(summary["ate_filter"]["rmse"])
             nan = nan or not math.isfinite(a) or not np.isfinite(result.mu).all()

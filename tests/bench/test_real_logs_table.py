@@ -56,3 +56,13 @@ def test_a_bad_usable_range_is_refused(bad, tmp_path, capsys):
         main([str(tmp_path), "--usable-range", bad])
     assert exc.value.code == 2
     assert "--usable-range" in capsys.readouterr().err
+
+
+def test_the_log_runners_defaults_are_the_hosts():
+    """``slam_log``'s literal defaults (kept light for --help) equal the values the library uses."""
+    from activeslam.slam.host import LOG_MOTION_NOISE, LOG_USABLE_RANGE
+    from experiments.slam_log import _parser
+
+    parser = _parser()
+    assert parser.get_default("usable_range") == LOG_USABLE_RANGE
+    assert parser.get_default("motion_noise") == LOG_MOTION_NOISE
