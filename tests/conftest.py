@@ -5,9 +5,7 @@ programs; kept all at once in one process they pass the kernel's limit on memory
 (``vm.max_map_count``, 65,530 by default) and a later compilation dies with a segmentation
 fault. Each module compiles what it needs again, from XLA's persistent compilation cache: the
 suite shares one cache folder for the session (its child processes too, notebooks and CLIs),
-so a program any module compiled before is read back instead of compiled again. Under
-pytest-xdist (the suite's default, ``-n auto``) the controller makes that folder and the
-workers inherit it through the environment, so they share it too.
+so a program any module compiled before is read back instead of compiled again.
 """
 
 import gc
@@ -25,8 +23,7 @@ MIN_COMPILE_S = 0.5  # programs that compile faster are not worth a file
 
 
 def pytest_configure(config):
-    # The caller chose a cache (or this is an xdist worker, whose controller made it): keep it.
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # the caller chose a cache: keep it
         return
     folder = tempfile.mkdtemp(prefix="activeslam-xla-cache-")
     config._activeslam_xla_cache = folder
@@ -54,8 +51,7 @@ def _release_compiled_programs():
 @pytest.fixture(scope="session")
 def sweep_quick(tmp_path_factory):
     """``python -m experiments.sweep --quick`` run once for the session (its tests and the
-    reproduction's report, which cites it; both modules are in one xdist group, so one worker
-    runs it once)."""
+    reproduction's report, which cites it)."""
     from experiments import sweep
 
     out = tmp_path_factory.mktemp("sweep")

@@ -16,9 +16,6 @@ from activeslam.exploration import metrics
 from activeslam.runs.machine import source_commit
 from experiments import reproduce
 
-# One worker runs this module and the other that uses the session's quick sweep (tests/conftest.py).
-pytestmark = pytest.mark.xdist_group("quick-sweep")
-
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -9,9 +9,6 @@ import pytest
 from activeslam.runs.calibration import SWEEP_PERCENTILES
 from experiments import sweep
 
-# One worker runs this module and the other that uses the session's quick sweep (tests/conftest.py).
-pytestmark = pytest.mark.xdist_group("quick-sweep")
-
 VERDICTS = {"held", "not held", "inconclusive"}
 
 
