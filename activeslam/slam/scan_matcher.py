@@ -82,8 +82,12 @@ def endpoint_sq_distance(
     ey = y + sin_t * bx + cos_t * by
     j = jnp.clip(jnp.floor((ex - origin[0]) * inv_res), 0, w - 1).astype(jnp.int32)
     i = jnp.clip(jnp.floor((ey - origin[1]) * inv_res), 0, h - 1).astype(jnp.int32)
-    m = match.reshape(-1, 2)[slot * (h * w) + i * w + j]
-    return (ex - m[:, 0]) ** 2 + (ey - m[:, 1]) ** 2
+    # Two scalar gathers from the flat table, not one gather of (x, y) pairs: the same values,
+    # and on XLA's CPU backend a faster kernel (docs/BENCHMARKS.md: the matcher's lookups).
+    flat = match.reshape(-1)
+    k = 2 * (slot * (h * w) + i * w + j)
+    mx, my = flat[k], flat[k + 1]
+    return (ex - mx) ** 2 + (ey - my) ** 2
 
 
 def scan_score(d2: jnp.ndarray, usable: jnp.ndarray, params: SLAMParams) -> jnp.ndarray:

@@ -78,3 +78,27 @@ def test_likelihood_prefers_the_true_pose(built):
         return float(scan_matcher.scan_likelihood(d2, usable, PARAMS))
 
     assert lik(pose) > lik(pose + jnp.asarray([0.05, 0.0, 0.0])) > lik(pose + jnp.asarray([0.3, 0.0, 0.0]))
+
+
+def test_lookups_read_their_slot_of_a_stack_and_clamp_to_the_grid():
+    """Each endpoint reads the entry of its cell (clamped to the grid) in table ``slot`` of a
+    stack: NumPy reference on random tables, endpoints inside and outside the grid."""
+    rng = np.random.default_rng(3)
+    h, w = 12, 9
+    config = SLAMConfig(map_shape=(h, w), resolution=0.5)
+    stack = rng.uniform(-5.0, 5.0, (4, h, w, 2)).astype(np.float32)
+    origin = np.asarray([-1.0, 2.0], np.float32)
+    bx = rng.uniform(-8.0, 8.0, 50).astype(np.float32)
+    by = rng.uniform(-8.0, 8.0, 50).astype(np.float32)
+    x, y, theta = 1.3, 4.1, 0.7
+    c, s = np.cos(theta), np.sin(theta)
+    ex, ey = x + c * bx - s * by, y + s * bx + c * by
+    j = np.clip(np.floor((ex - origin[0]) / 0.5), 0, w - 1).astype(int)
+    i = np.clip(np.floor((ey - origin[1]) / 0.5), 0, h - 1).astype(int)
+    assert (j == 0).any() and (j == w - 1).any() and (i == 0).any() and (i == h - 1).any()
+    f = jax.jit(scan_matcher.endpoint_sq_distance, static_argnames="config")
+    for slot in range(4):
+        d2 = f(jnp.asarray(stack), jnp.asarray(origin), x, y, jnp.float32(c), jnp.float32(s), jnp.asarray(bx),
+               jnp.asarray(by), config=config, slot=slot)
+        m = stack[slot, i, j]
+        np.testing.assert_allclose(np.asarray(d2), (ex - m[:, 0]) ** 2 + (ey - m[:, 1]) ** 2, rtol=1e-4, atol=1e-4)
