@@ -95,6 +95,7 @@ def test_per_episode_values_add_up_to_the_seed_rows(results):
         np.testing.assert_allclose([np.mean(c) for c in pe["d_opt"][r]], pe["d_opt_mean"][r], rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_policies_run_the_episodes_of_every_policy_seed():
     one = evaluate_workdirs([], ["env1"], 2, seed=3, policies=["heuristic"], print_fn=None)
     two = evaluate_workdirs([], ["env1"], 2, seed=3, policies=["heuristic"], policy_seeds=[4, 0], print_fn=None)

@@ -50,6 +50,7 @@ def test_notebook_runs(path):
     execute(path)
 
 
+@pytest.mark.slow
 def test_the_training_run_notebook_takes_any_workdir(tmp_path, monkeypatch):
     from experiments import train
 

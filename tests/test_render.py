@@ -46,6 +46,7 @@ def record(workdir):
     return record_episode(load_policy(workdir[0]), seed=SEED, every=2)
 
 
+@pytest.mark.slow
 def test_render_writes_one_frame_per_two_decisions_and_the_last(workdir, record, tmp_path, capsys):
     out = tmp_path / "sub" / "episode.gif"
     assert render.main([workdir[0], "--out", str(out), "--seed", str(SEED), "--every", "2", "--fps", "20"]) == 0

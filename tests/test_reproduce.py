@@ -28,6 +28,7 @@ def quick(tmp_path_factory):
     return out, time.perf_counter() - t
 
 
+@pytest.mark.slow
 def test_quick_protocol_writes_every_table_and_figure(quick):
     out, _ = quick
     text = (out / "RESULTS.md").read_text()
@@ -65,6 +66,7 @@ def test_quick_protocol_writes_every_table_and_figure(quick):
             assert any(line.startswith(f"| {map_name} | {base} |") for line in text.splitlines())
 
 
+@pytest.mark.slow
 def test_rerunning_keeps_finished_steps(quick, capsys):
     out, _ = quick
     assert reproduce.main(["--quick", "--out", str(out), "--no-progress"]) == 0
@@ -76,6 +78,7 @@ def test_rerunning_keeps_finished_steps(quick, capsys):
     assert results["config"]["episodes"] == reproduce.QUICK["eval_episodes"]
 
 
+@pytest.mark.slow
 def test_the_report_names_the_sweeps_best_setting(quick, sweep_quick):
     out, _ = quick
     assert reproduce.main(["--quick", "--out", str(out), "--sweep", str(sweep_quick), "--no-progress"]) == 0
@@ -90,6 +93,7 @@ def test_the_report_names_the_sweeps_best_setting(quick, sweep_quick):
         reproduce.main(["--quick", "--out", str(out), "--sweep", str(out), "--no-progress"])
 
 
+@pytest.mark.slow
 def test_a_step_holding_another_run_is_refused(quick, tmp_path):
     out, _ = quick
     other = tmp_path / "other"
@@ -162,6 +166,7 @@ def test_claims_follow_the_numbers():
     np.testing.assert_allclose(red["env3"]["step_matched"], 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_notebook_03_draws_the_results(quick):
     out, _ = quick
     path = REPO_ROOT / "notebooks" / "03_results.ipynb"

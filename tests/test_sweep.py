@@ -17,6 +17,7 @@ def quick(sweep_quick):
     return sweep_quick
 
 
+@pytest.mark.slow
 def test_quick_sweep_writes_both_tables_with_verdicts_and_figures(quick):
     text = (quick / "SWEEPS.md").read_text()
     assert "<!-- sweep:start -->" in text
@@ -37,6 +38,7 @@ def test_quick_sweep_writes_both_tables_with_verdicts_and_figures(quick):
         assert (quick / "figures" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_the_eta_runs_share_one_program_and_each_seed_its_key(quick):
     cfg = json.loads((quick / "eta" / "config.json").read_text())
     assert len(cfg["etas"]) == len(SWEEP_PERCENTILES) and cfg["etas"] == sorted(cfg["etas"])

@@ -6,6 +6,7 @@ import pytest
 from activeslam.bench.learner import benchmark_learner
 
 
+@pytest.mark.slow
 def test_rows_for_each_n():
     rows = benchmark_learner([2], agent="dqn", mode="runs", steps=100, updates=50, repeats=1)
     (row,) = rows
@@ -17,6 +18,7 @@ def test_rows_for_each_n():
         benchmark_learner([1], mode="seeds")
 
 
+@pytest.mark.slow
 def test_the_soak_runs_the_training_loop_and_samples_memory():
     from activeslam.bench.soak import soak
     from experiments.benchmark import soak_section

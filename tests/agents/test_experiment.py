@@ -209,6 +209,7 @@ def test_training_on_starts_from_the_source_and_checks_it(full_run, tmp_path, ca
     assert epsilons and np.allclose(epsilons, 0.02)
 
 
+@pytest.mark.slow
 def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
     cfg = ExperimentConfig(agent="qlearning", reward="aug", map="env1", episodes=3, seeds=1, chunk_steps=64,
                            eval_episodes=1, eval_every=0)
@@ -239,6 +240,7 @@ def test_aug_reward_trains_on_the_slam_env_and_logs_rf_beside_it(tmp_path):
         np.testing.assert_allclose(float(e["learn_return"]) - float(e["return"]), bonus.sum(), rtol=1e-3, atol=1e-2)
 
 
+@pytest.mark.slow
 def test_the_progress_bar_moves_inside_chunks_and_evaluations_and_changes_nothing(full_run, tmp_path, capsys):
     # Chunks of 600 steps: the trainer reports every 256 env steps inside each.
     cfg = ExperimentConfig(**dict(TINY, chunk_steps=600, eval_every=1))

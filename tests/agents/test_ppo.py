@@ -161,6 +161,7 @@ def test_ppo_flags_are_checked(flags, message):
         ExperimentConfig(**{**PPO_TINY, **flags}).validate()
 
 
+@pytest.mark.slow
 def test_a_resumed_ppo_run_ends_exactly_like_an_uninterrupted_one(tmp_path):
     cfg = ExperimentConfig(**PPO_TINY)
     full = run_experiment(cfg, str(tmp_path / "full"), progress=False, print_fn=lambda s: None)

@@ -48,14 +48,15 @@ def test_update_matches_algorithm_1_by_hand():
 def test_epsilon_greedy_and_random_tie_breaking():
     agent = QLearning(QLearningConfig(), 3, 100)
     state = agent.init(jax.random.key(0), jnp.zeros(100))
-    obs = jnp.stack([scan_with([9.0] * 5)] * 3000)
+    obs = jnp.tile(scan_with([9.0] * 5), (3000, 1))  # one op (stacking 3,000 arrays takes seconds)
+    act = jax.jit(agent.act)  # one program for the three calls
     # An all-zero table: greedy ties are broken uniformly.
-    counts = np.bincount(np.asarray(agent.act(state, obs, jax.random.key(1), 0.0)), minlength=3) / 3000
+    counts = np.bincount(np.asarray(act(state, obs, jax.random.key(1), 0.0)), minlength=3) / 3000
     np.testing.assert_allclose(counts, 1 / 3, atol=0.04)
     state = state.replace(table=state.table.at[3124, 2].set(1.0))
-    assert np.all(np.asarray(agent.act(state, obs, jax.random.key(2), 0.0)) == 2)
+    assert np.all(np.asarray(act(state, obs, jax.random.key(2), 0.0)) == 2)
     assert int(agent.greedy_action(state, obs[:1])[0]) == 2
-    explored = np.asarray(agent.act(state, obs, jax.random.key(3), 0.3))
+    explored = np.asarray(act(state, obs, jax.random.key(3), 0.3))
     # ε = 0.3: a random action (2 with prob. 1/3) 30 % of the time.
     np.testing.assert_allclose((explored != 2).mean(), 0.3 * 2 / 3, atol=0.03)
 

@@ -38,7 +38,7 @@ def _loop_map_copies(hlo: str, map_dims: str) -> int:
     return sum(bool(copy.search(line)) for n in in_loop for line in comps.get(n, ()))
 
 
-@pytest.mark.parametrize("num_envs", [1, 2])
+@pytest.mark.parametrize("num_envs", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_a_slam_chunk_copies_no_particle_map_inside_its_loop(num_envs):
     # One env per run (the paper's D3QN-ddagger setting) once made XLA lay the maps of the
     # scan's carry out along the size-1 env axis and copy them twice at every step.

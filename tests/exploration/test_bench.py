@@ -58,9 +58,6 @@ def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     rec = bench.explore(bench.make_policy("heuristic"), grids, episodes=2, seed=3, budgets=[25, 50], workers=3)
     assert rec["alive"].shape == (4, 50)
     np.testing.assert_array_equal(rec["alive"].sum(1), [25, 25, 50, 50])  # the heuristic does not crash here
-    # The env's own time limit is the episode's budget (not the task's default 500).
-    long = bench.explore(bench.make_policy("heuristic"), [load_map("env1")], episodes=1, seed=3, budgets=[600])
-    assert long["alive"].sum() == 600
     np.testing.assert_array_equal(rec["map"], [0, 0, 1, 1])
     np.testing.assert_allclose(rec["start_pose"], [grids[0].start_pose] * 2 + [grids[1].start_pose] * 2)
     cov = np.where(rec["alive"], rec["coverage"], np.nan)
@@ -77,6 +74,13 @@ def test_explore_records_every_map_and_cuts_each_episode_at_its_own_budget():
     assert not np.array_equal(rec["slam_pose"][0], rec["slam_pose"][1])  # the two episodes' noise differs
     with pytest.raises(ValueError, match="workers"):
         bench.explore(bench.make_policy("heuristic"), grids, budgets=[25, 50], workers=0)
+
+
+@pytest.mark.slow
+def test_a_budget_past_the_tasks_time_limit_is_the_episodes_own():
+    # The env's own time limit is the episode's budget (not the task's default 500).
+    long = bench.explore(bench.make_policy("heuristic"), [load_map("env1")], episodes=1, seed=3, budgets=[600])
+    assert long["alive"].sum() == 600
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="counts the process's memory maps (Linux)")
@@ -123,7 +127,7 @@ def test_size_buckets_hold_every_map_and_pad_least():
         bench.bucket_of((400, 10), [(310, 300)])
 
 
-@pytest.mark.parametrize("name", ["heuristic", "frontier"])
+@pytest.mark.parametrize("name", ["heuristic", pytest.param("frontier", marks=pytest.mark.slow)])
 def test_a_map_padded_into_a_larger_bucket_records_what_it_records_alone(name):
     grids = [load_map("env2"), load_map("env1")]
     p = bench.make_policy(name)
@@ -145,6 +149,7 @@ def test_a_map_padded_into_a_larger_bucket_records_what_it_records_alone(name):
     assert shared["compile_s"] >= 0 and shared["run_s"] > 0 and shared["wall_s"] >= shared["run_s"]
 
 
+@pytest.mark.slow
 def test_one_episode_alone_drives_as_it_does_in_a_batch():
     # One episode runs its policy unbatched (a lax.cond takes one branch); in a batch the
     # same episode, with the same key, takes the same decisions (the same true poses).
@@ -165,6 +170,7 @@ def test_one_episode_alone_drives_as_it_does_in_a_batch():
     np.testing.assert_allclose(rec1["slam_pose"][0], rec2["slam_pose"][0], rtol=0, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_the_benchmark_pairs_a_planners_schedule_with_its_default(monkeypatch):
     # Stand-ins with the planners' names (the heuristic and random, cheap to run) exercise the
     # pairing: "frontier" and "frontier@1" drive alike (the same keys), so every paired
@@ -205,6 +211,7 @@ def test_evaluate_runs_policies_without_a_workdir_and_refuses_an_unknown_one(tmp
     assert not bad.exists()
 
 
+@pytest.mark.slow
 def test_a_trained_workdirs_runs_drive_the_same_episodes_as_a_policy_of_each_run(tmp_path):
     from activeslam.policies.base import ExplorationPolicy
     from activeslam.runs.checkpoints import load_policy

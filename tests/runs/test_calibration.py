@@ -62,6 +62,7 @@ def test_calibrate_config_refuses_runs_it_cannot_measure():
         ExperimentConfig(reward="aug", eta="large").validate()
 
 
+@pytest.mark.slow
 def test_train_cli_records_the_calibrated_eta_and_its_rule(tmp_path, capsys):
     workdir = tmp_path / "run"
     rc = train_cli.main(["--agent", "qlearning", "--reward", "aug", "--eta", "calibrated", "--episodes", "2",

@@ -73,6 +73,7 @@ def test_the_cli_defaults_are_the_configs():
     assert "--set" in parser().format_help()
 
 
+@pytest.mark.slow
 def test_train_records_overrides_in_config_json_and_refuses_a_bad_one(tmp_path, capsys):
     from experiments.train import main
 

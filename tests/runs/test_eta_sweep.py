@@ -51,6 +51,7 @@ def test_each_run_earns_its_own_eta(tmp_path):
         assert 0 <= bonus(small) < bonus(large) <= steps + 1e-3
 
 
+@pytest.mark.slow
 def test_init_from_gives_every_eta_the_seeds_source(tmp_path):
     base = dict(TINY, reward="extrinsic", episodes=1)
     run_experiment(ExperimentConfig(**base), str(tmp_path / "base"), progress=False, print_fn=lambda s: None)

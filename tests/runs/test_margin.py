@@ -10,6 +10,7 @@ from activeslam.runs.experiment import run_experiment
 TINY = dict(agent="dqn", map="env1", episodes=1, seeds=1, chunk_steps=200, eval_episodes=1, eval_every=0)
 
 
+@pytest.mark.slow
 def test_margin_reaches_the_learner_and_follows_init_from(tmp_path):
     assert build_agent(ExperimentConfig(**TINY))[0].config.demo_margin_weight == 1.0  # the default
     paper = ExperimentConfig(**TINY, margin=0.0)

@@ -46,6 +46,7 @@ def _room(path):
     Image.fromarray(img).save(path)
 
 
+@pytest.mark.slow
 def test_train_on_an_own_image_map_with_resolution_and_start_pose(tmp_path):
     from experiments.train import main
 

@@ -4,12 +4,14 @@ and the auto-reset draws a new one with the new episode."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from activeslam.task.env import ActiveSLAMEnv
 from activeslam.task.pool import MapPoolEnv
 from activeslam.world.io import load_map
 
 
+@pytest.mark.slow
 def test_each_episode_runs_on_the_map_its_reset_drew():
     grids = [load_map("env1"), load_map("env2"), load_map("env3")]
     base = ActiveSLAMEnv()
