@@ -35,7 +35,7 @@ def filled(cfg, n):
     return replay_add(cfg, buf, batch(np.arange(n)))
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(0.0, 50.0, width=32), min_size=1, max_size=40), st.data())
 def test_sum_tree_find_matches_a_prefix_sum_search(values, data):
     width = data.draw(st.sampled_from([None, 1, 3, 64]))
