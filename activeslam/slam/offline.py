@@ -2,8 +2,15 @@
 
 The first scan is registered at the known start pose (the log's first odometry pose);
 each later scan is processed with the odometry increment since the previous scan.
-The grid is sized from the dead-reckoned trajectory plus a margin (the estimate stays
-near the truth, dead reckoning may wander far: the grid covers both).
+The grid starts as the dead-reckoned trajectory plus a margin and grows as the filter
+needs it, as gmapping's map does (``ScanMatcher::computeActiveArea``): the log runs in
+chunks of ``GROW_CHUNK`` scans, and before each the grid is extended, by whole cells and
+with the maps kept, to cover every particle's poses and usable scan endpoints over the
+chunk (each particle's pose composed with the chunk's odometry) plus the margin, gmapping's
+``enlargeStep``. Dead reckoning under a yaw bias bends away from the path the filter
+tracks, so a grid fixed from it can end where the robot still drives: on ACES and csail
+under a 0.02 rad/m bias the scans fell off the grid, the matcher scored nothing and the
+filter was lost.
 
 A CARMEN run (``run_carmen_log``) checks everything before the filter starts: the output
 folder, the log (:func:`~activeslam.slam.carmen.read_carmen`), at least 2 scans, a grid the
@@ -31,7 +38,8 @@ from activeslam.slam import io, metrics
 from activeslam.slam.carmen import CarmenError, read_carmen
 from activeslam.slam.filter import filter_step, reset_filter
 from activeslam.slam.host import LOG_MOTION_NOISE, LOG_USABLE_RANGE, grid_for_trajectory, params_for_log
-from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
+from activeslam.slam.scan_matcher import usable_beams
+from activeslam.slam.types import NO_MATCH, FilterState, SLAMConfig, SLAMParams
 from activeslam.world.sensors import noisy_odometry
 
 MIN_SCANS = 2
@@ -122,13 +130,108 @@ def run_filter_scan(key, start, origin, increments, ranges, beam_angles, params,
     def body(state, x):
         k, u, r = x
         state, info = filter_step(k, state, u, r, beam_angles, params, config)
-        return state, dict(mu=info.mu, sigma=info.sigma, n_eff=info.n_eff, updated=info.updated,
-                           resampled=info.resampled, d_opt=info.criteria["d_opt"], weights=info.weights,
-                           particles=info.particles, score=info.score, likelihood=info.likelihood,
-                           matched=info.matched, evaluations=info.evaluations)
+        return state, _trace(info)
 
     keys = jax.random.split(k_steps, increments.shape[0])
     return jax.lax.scan(body, state, (keys, increments, ranges[1:]))
+
+
+GROW_CHUNK = 8
+"""Scans per jitted call of ``run_filter_on_log``; between calls the grid grows where needed."""
+
+
+def _trace(info) -> dict:
+    """The per-scan record of ``run_filter_scan`` from one step's FilterInfo."""
+    return dict(mu=info.mu, sigma=info.sigma, n_eff=info.n_eff, updated=info.updated, resampled=info.resampled,
+                d_opt=info.criteria["d_opt"], weights=info.weights, particles=info.particles, score=info.score,
+                likelihood=info.likelihood, matched=info.matched, evaluations=info.evaluations)
+
+
+@functools.partial(jax.jit, static_argnames=("config",))
+def _reset(key, start, origin, first_ranges, beam_angles, params, config):
+    return reset_filter(key, config, params, start, origin, first_ranges, beam_angles)
+
+
+@functools.partial(jax.jit, static_argnames=("config",), donate_argnames=("state",))
+def _scan_chunk(state, keys, increments, ranges, active, beam_angles, params, config):
+    """``run_filter_scan``'s steps over one chunk; where ``active`` is False (the padding of
+    a last, shorter chunk) the filter is held."""
+
+    def body(state, x):
+        k, u, r, a = x
+        state, info = filter_step(k, state, u, r, beam_angles, params, config, active=a)
+        return state, _trace(info)
+
+    return jax.lax.scan(body, state, (keys, increments, ranges, active))
+
+
+def _round_up(n: np.ndarray, multiple: int = 8) -> np.ndarray:
+    return (np.ceil(n / multiple) * multiple).astype(int)
+
+
+def grow_grid(state: FilterState, config: SLAMConfig, lo, hi, enlarge: float = 0.0):
+    """The filter with its grid extended to cover the box ``[lo, hi]`` (world m, f[2] each).
+
+    Each side that does not cover the box grows by what it lacks plus ``enlarge`` metres
+    (gmapping's ``enlargeStep``), in multiples of 8 cells. The particles' maps are kept cell
+    for cell: counts are zero and the match table empty in the new cells, the table's
+    entries are world points, and the origin moves by the cells added below and left of it.
+
+    Returns:
+      (state, config, grown: bool).
+    Raises:
+      RuntimeError: the grid would exceed ``MAX_GRID_CELLS`` cells.
+    """
+    res = config.resolution
+    h, w = config.map_shape
+    origin = np.asarray(state.origin, np.float64)
+    top = origin + np.array([w, h], np.float64) * res
+    need_lo = np.ceil((origin - np.asarray(lo, np.float64)) / res)
+    need_hi = np.ceil((np.asarray(hi, np.float64) - top) / res)
+    if not (need_lo > 0).any() and not (need_hi > 0).any():
+        return state, config, False
+    extra = enlarge / res
+    add_lo = np.where(need_lo > 0, _round_up(need_lo + extra), 0)
+    add_hi = np.where(need_hi > 0, _round_up(need_hi + extra), 0)
+    new_w, new_h = (int(v) for v in np.array([w, h]) + add_lo + add_hi)
+    if new_w * new_h > MAX_GRID_CELLS:
+        raise RuntimeError(f"the filter's grid would grow to {new_h} x {new_w} cells, more than it indexes "
+                           f"({MAX_GRID_CELLS}): the estimate has run off")
+    pad = ((0, 0), (int(add_lo[1]), int(add_hi[1])), (int(add_lo[0]), int(add_hi[0])), (0, 0))
+    state = state.replace(
+        counts=jnp.pad(state.counts, pad),
+        match=jnp.pad(state.match, pad, constant_values=NO_MATCH),
+        origin=jnp.asarray(origin - add_lo * res, jnp.float32),
+    )
+    return state, dataclasses.replace(config, map_shape=(new_h, new_w)), True
+
+
+def chunk_extent(particles: np.ndarray, increments: np.ndarray, bx: np.ndarray, by: np.ndarray):
+    """(lo, hi) f[2] each: the box of every particle's poses and scan endpoints over a chunk.
+
+    Each particle's pose is composed with the chunk's odometry increments in turn (the
+    motion model's mean), and each scan's usable endpoints are placed at those poses.
+
+    Args:
+      particles: f[P, 3] poses at the chunk's start.
+      increments: f[C, 3] the chunk's odometry increments.
+      bx, by: f[C, n_beams] the chunk's scans' endpoints in the sensor frame, NaN where unusable.
+    """
+    pose = np.asarray(particles, np.float64)
+    xs, ys, ts = [pose[:, 0]], [pose[:, 1]], []
+    for u in np.asarray(increments, np.float64):
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        pose = np.stack([pose[:, 0] + c * u[0] - s * u[1], pose[:, 1] + s * u[0] + c * u[1], pose[:, 2] + u[2]], -1)
+        xs.append(pose[:, 0]), ys.append(pose[:, 1]), ts.append(pose[:, 2])
+    x, y, t = (np.stack(v, 1) for v in (xs[1:], ys[1:], ts))  # [P, C]
+    c, s = np.cos(t)[..., None], np.sin(t)[..., None]
+    ex = x[..., None] + c * bx - s * by  # [P, C, n_beams]
+    ey = y[..., None] + s * bx + c * by
+    lo = np.array([min(np.min(xs[0]), np.nanmin(ex, initial=np.inf), x.min()),
+                   min(np.min(ys[0]), np.nanmin(ey, initial=np.inf), y.min())])
+    hi = np.array([max(np.max(xs[0]), np.nanmax(ex, initial=-np.inf), x.max()),
+                   max(np.max(ys[0]), np.nanmax(ey, initial=-np.inf), y.max())])
+    return lo, hi
 
 
 def run_filter_on_log(
@@ -151,7 +254,9 @@ def run_filter_on_log(
       beam_angles: f[n_beams] (rad).
       params: filter constants (``max_range`` must be the log's no-return value or less).
       config: shapes; its ``map_shape`` is replaced by a grid covering the
-        dead-reckoned trajectory plus ``margin`` metres, and ``n_beams`` by the log's.
+        dead-reckoned trajectory plus ``margin`` metres, grown where a chunk's scans
+        would leave it (``chunk_extent``, ``grow_grid``: by what they lack plus
+        ``margin``), and ``n_beams`` by the log's.
       seed: PRNG seed of the filter.
     """
 
@@ -161,21 +266,38 @@ def run_filter_on_log(
     dr = metrics.dead_reckoning(np.asarray(start, np.float64), increments)
     shape, origin = grid_for_trajectory(dr, margin, config.resolution)
     config = dataclasses.replace(config, map_shape=shape, n_beams=ranges.shape[1])
-    args = (
-        jax.random.key(seed),
-        jnp.asarray(start, jnp.float32),
-        jnp.asarray(origin),
-        jnp.asarray(increments, jnp.float32),
-        jnp.asarray(ranges),
-        jnp.asarray(beam_angles, jnp.float32),
-        params,
-    )
+    n, chunk = len(increments), GROW_CHUNK
+    n_chunks = -(-n // chunk)
+    # The steps' keys are run_filter_scan's; the last chunk is padded with held steps.
+    k0, k_steps = jax.random.split(jax.random.key(seed))
+    keys = jax.random.split(k_steps, n_chunks * chunk)
+    pad = n_chunks * chunk - n
+    inc = np.concatenate([increments, np.zeros((pad, 3))]).astype(np.float32)
+    scans = np.concatenate([ranges[1:], np.repeat(ranges[-1:], pad, 0)])
+    active = np.arange(n_chunks * chunk) < n
+    r = np.where(np.asarray(usable_beams(jnp.asarray(scans), params)), scans, np.nan)
+    bx, by = r * np.cos(np.asarray(beam_angles)), r * np.sin(np.asarray(beam_angles))
+    beams = jnp.asarray(beam_angles, jnp.float32)
     t0 = time.perf_counter()
-    compiled = run_filter_scan.lower(*args, config=config).compile()
-    t1 = time.perf_counter()
-    state, trace = jax.block_until_ready(compiled(*args))
+    state = _reset(k0, jnp.asarray(start, jnp.float32), jnp.asarray(origin), jnp.asarray(ranges[0]), beams, params,
+                   config=config)
+    compile_seconds, compiled, traces = time.perf_counter() - t0, {}, []
+    for c in range(n_chunks):
+        sl = slice(c * chunk, (c + 1) * chunk)
+        real = active[sl]
+        lo, hi = chunk_extent(np.asarray(state.particles), inc[sl][real], bx[sl][real], by[sl][real])
+        state, config, _ = grow_grid(state, config, lo, hi, enlarge=margin)
+        args = (state, keys[sl], jnp.asarray(inc[sl]), jnp.asarray(scans[sl]), jnp.asarray(active[sl]), beams, params)
+        if config not in compiled:
+            t = time.perf_counter()
+            compiled[config] = _scan_chunk.lower(*args, config=config).compile()
+            compile_seconds += time.perf_counter() - t
+        state, trace = compiled[config](*args)
+        traces.append(trace)
+    jax.block_until_ready(state)
+    trace = {k: np.concatenate([np.asarray(t[k]) for t in traces])[:n] for k in traces[0]}
     mu, sigma, n_eff, resampled, d_opt = (trace[k] for k in ("mu", "sigma", "n_eff", "resampled", "d_opt"))
-    t2 = time.perf_counter()
+    seconds = time.perf_counter() - t0 - compile_seconds
     start_row = np.asarray(start, np.float64)[None]
     return LogResult(
         mu=np.concatenate([start_row, np.asarray(mu, np.float64)]),
@@ -186,8 +308,8 @@ def run_filter_on_log(
         d_opt=np.concatenate([[0.0], np.asarray(d_opt, np.float64)]),
         dead_reckoning=dr,
         state=state,
-        seconds=t2 - t1,
-        compile_seconds=t1 - t0,
+        seconds=seconds,
+        compile_seconds=compile_seconds,
     )
 
 

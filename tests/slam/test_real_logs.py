@@ -37,6 +37,14 @@ def _run(name, tmp_path, noise_seed=0, corruption=CORRUPTION):
     return summary
 
 
+def _over_seeds(name, tmp_path, corruption=CORRUPTION):
+    """The runs and their ATEs for noise seeds 0..4."""
+    runs = [_run(name, tmp_path, s, corruption=corruption) for s in range(5)]
+    ates = [r["ate_filter"]["rmse"] for r in runs]
+    print(f"{name}, corruption {corruption}: median {np.median(ates):.3f} m, worst {max(ates):.3f} m")
+    return runs, ates
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
 def test_intel_with_corrupted_odometry(tmp_path):
@@ -49,15 +57,32 @@ def test_intel_with_corrupted_odometry(tmp_path):
 @pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
 def test_aces_over_noise_seeds(tmp_path):
     # Target (gmapping with 5 particles stays near 0.5 m): median <= 0.5 m, worst <= 1.0 m.
-    # Not reached yet: noise seeds 0..4 give 0.32, 2.36, 9.77, 4.32, 2.79 m (dead reckoning
-    # 29-33 m); only what holds is asserted: finite, every seed beats dead reckoning, the best
-    # within 1 m. What fails is the yaw bias: test_the_noise_alone_is_corrected below.
-    runs = [_run("aces", tmp_path, s) for s in range(5)]
-    ates = [r["ate_filter"]["rmse"] for r in runs]
-    print(f"aces: median {np.median(ates):.3f} m, worst {max(ates):.3f} m")
+    # Not reached: noise seeds 0..4 give 1.31, 0.91, 0.55, 1.34, 0.95 m (dead reckoning 29-33 m;
+    # on the fixed dead-reckoned grid, before it grew, 0.32, 2.36, 9.77, 4.32, 2.79 m). What
+    # holds is asserted: every seed within a tenth of dead reckoning's error, the median 1.5 m.
+    runs, ates = _over_seeds("aces", tmp_path)
     assert all(math.isfinite(a) for a in ates)
+    assert all(r["ate_filter"]["rmse"] < 0.1 * r["ate_dead_reckoning"]["rmse"] for r in runs)
+    assert np.median(ates) <= 1.5
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
+def test_csail_over_noise_seeds(tmp_path):
+    # Noise seeds 0..4: 0.08, 0.09, 0.11, 0.14, 0.72 m (14.1 m median on the fixed grid).
+    runs, ates = _over_seeds("csail", tmp_path)
+    assert np.median(ates) <= 0.5
     assert all(r["ate_filter"]["rmse"] < r["ate_dead_reckoning"]["rmse"] for r in runs)
-    assert min(ates) <= 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
+@pytest.mark.parametrize("name", ["aces", "csail"])
+def test_the_yaw_bias_alone_is_corrected(tmp_path, name):
+    # The bias curls dead reckoning off the path: on a grid fixed from it these gave 14.1 m and
+    # 18.7 m (the scans fell off the grid); on the grown grid 0.51 m and 0.14 m.
+    summary = _run(name, tmp_path, 0, corruption=(0.0, 0.0, 0.02))
+    assert summary["ate_filter"]["rmse"] <= 1.0
 
 
 @pytest.mark.slow
@@ -65,20 +90,10 @@ def test_aces_over_noise_seeds(tmp_path):
 @pytest.mark.parametrize("name, median_at_most", [("csail", 0.5), ("aces", 1.0)])
 def test_the_noise_alone_is_corrected(tmp_path, name, median_at_most):
     # Without the 0.02 rad/m yaw bias (5 % / 5 % noise only) csail's median ATE is 0.25 m (worst
-    # 0.32) and ACES's 0.67 m (worst 2.05); with the bias alone, 18.7 m and 14.1 m (docs/SLAM.md).
-    runs = [_run(name, tmp_path, s, corruption=(0.05, 0.05, 0.0)) for s in range(5)]
-    ates = [r["ate_filter"]["rmse"] for r in runs]
-    print(f"{name}, noise alone: median {np.median(ates):.3f} m, worst {max(ates):.3f} m")
+    # 1.42) and ACES's 0.39 m (worst 1.27) (docs/SLAM.md).
+    runs, ates = _over_seeds(name, tmp_path, corruption=(0.05, 0.05, 0.0))
     assert np.median(ates) <= median_at_most
     assert all(r["ate_filter"]["rmse"] < r["ate_dead_reckoning"]["rmse"] for r in runs)
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not LOGS.exists(), reason="../shared/data/carmen is absent")
-def test_csail_is_reported(tmp_path):
-    # Reported: must at least beat dead reckoning.
-    summary = _run("csail", tmp_path)
-    assert summary["ate_filter"]["rmse"] < summary["ate_dead_reckoning"]["rmse"]
 
 
 @pytest.mark.slow
