@@ -47,7 +47,8 @@ def grid_for_map(
 
 def grid_for_trajectory(poses: np.ndarray, margin: float, resolution: float, multiple: int = 8):
     """(map_shape (H, W), origin f32[2]) of a grid covering ``poses`` f[T, 3] plus ``margin`` metres
-    (for a log, whose map is unknown: the dead-reckoned trajectory bounds it)."""
+    (for a log, whose map is unknown: the dead-reckoned trajectory gives the first grid, which
+    the offline runner grows as the filter needs, ``activeslam.slam.offline.grow_grid``)."""
     lo = np.asarray(poses)[:, :2].min(0) - margin
     hi = np.asarray(poses)[:, :2].max(0) + margin
     w, h = (np.ceil((hi - lo) / resolution / multiple).astype(int) * multiple).tolist()
