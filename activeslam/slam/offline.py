@@ -1,4 +1,4 @@
-"""Run the filter over a recorded log (CARMEN or simulated) in one jitted ``lax.scan``.
+"""Run the filter over a recorded log (CARMEN or simulated): jitted ``lax.scan``s over its scans.
 
 The first scan is registered at the known start pose (the log's first odometry pose);
 each later scan is processed with the odometry increment since the previous scan.
