@@ -217,20 +217,12 @@ def chunk_extent(particles: np.ndarray, increments: np.ndarray, bx: np.ndarray, 
       increments: f[C, 3] the chunk's odometry increments.
       bx, by: f[C, n_beams] the chunk's scans' endpoints in the sensor frame, NaN where unusable.
     """
-    pose = np.asarray(particles, np.float64)
-    xs, ys, ts = [pose[:, 0]], [pose[:, 1]], []
-    for u in np.asarray(increments, np.float64):
-        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        pose = np.stack([pose[:, 0] + c * u[0] - s * u[1], pose[:, 1] + s * u[0] + c * u[1], pose[:, 2] + u[2]], -1)
-        xs.append(pose[:, 0]), ys.append(pose[:, 1]), ts.append(pose[:, 2])
-    x, y, t = (np.stack(v, 1) for v in (xs[1:], ys[1:], ts))  # [P, C]
-    c, s = np.cos(t)[..., None], np.sin(t)[..., None]
-    ex = x[..., None] + c * bx - s * by  # [P, C, n_beams]
-    ey = y[..., None] + s * bx + c * by
-    lo = np.array([min(np.min(xs[0]), np.nanmin(ex, initial=np.inf), x.min()),
-                   min(np.min(ys[0]), np.nanmin(ey, initial=np.inf), y.min())])
-    hi = np.array([max(np.max(xs[0]), np.nanmax(ex, initial=-np.inf), x.max()),
-                   max(np.max(ys[0]), np.nanmax(ey, initial=-np.inf), y.max())])
+    poses = np.stack([metrics.dead_reckoning(p, increments) for p in np.asarray(particles, np.float64)])  # [P, C+1, 3]
+    x, y, t = (poses[:, 1:, i, None] for i in range(3))
+    ex = x + np.cos(t) * bx - np.sin(t) * by  # [P, C, n_beams]
+    ey = y + np.sin(t) * bx + np.cos(t) * by
+    lo = np.minimum(poses[..., :2].min((0, 1)), [np.nanmin(ex, initial=np.inf), np.nanmin(ey, initial=np.inf)])
+    hi = np.maximum(poses[..., :2].max((0, 1)), [np.nanmax(ex, initial=-np.inf), np.nanmax(ey, initial=-np.inf)])
     return lo, hi
 
 
