@@ -348,15 +348,21 @@ def _map_passes(order, n_passes, k, map_keys, poses, counts, match, origin, rang
     h, w = config.map_shape
     hw = h * w
     slot_of = lambda e: e[:, None] * p + jnp.arange(p, dtype=jnp.int32)  # noqa: E731
+    # The beams' world directions, for every filter (due or not) before the passes: computed
+    # inside a pass, XLA fuses the cos and sin into every consumer of the scan's cells and
+    # evaluates them again for each of a hit's nine neighbours (the same values).
+    angle = poses[..., 2:3] + beam_angles[:, None, :]
+    dir_x, dir_y = jnp.cos(angle), jnp.sin(angle)
 
     def map_pass(c, carry):
         count_rows, match_rows = carry
         idx, e, valid = _lanes(order, c, k, b)
         prm = jax.tree.map(lambda a: a[e], params)
         pkeys = jax.vmap(lambda key: jax.random.split(key, p))(map_keys[e])
-        cells = lambda key, org, pose, r, angles, prm: grid.scan_cells(key, org, pose, r, angles, prm, config)  # noqa: E731
-        free, hit_index, update, hi, hj, hit = jax.vmap(jax.vmap(cells, in_axes=(0, None, 0, None, None, None)))(
-            pkeys, origin[e], poses[e], ranges[e], beam_angles[e], prm)
+        cells = lambda key, org, pose, r, angles, prm, dx, dy: grid.scan_cells(  # noqa: E731
+            key, org, pose, r, angles, prm, config, (dx, dy))
+        free, hit_index, update, hi, hj, hit = jax.vmap(jax.vmap(cells, in_axes=(0, None, 0, None, None, None, 0, 0)))(
+            pkeys, origin[e], poses[e], ranges[e], beam_angles[e], prm, dir_x[e], dir_y[e])
         slots = slot_of(e)
         total = b * p * hw
 

@@ -86,10 +86,12 @@ def scan_cells(
     beam_angles: jnp.ndarray,
     params: SLAMParams,
     config: SLAMConfig,
+    directions: tuple[jnp.ndarray, jnp.ndarray] | None = None,
 ) -> tuple[jnp.ndarray, ...]:
     """The cells one scan updates in one particle's grid (no grid read: index math only).
 
-    Args: as :func:`register_scan`'s.
+    Args: as :func:`register_scan`'s; ``directions`` optionally gives the beams' world
+    directions (cos, sin of ``pose[2] + beam_angles``, f32[n_beams] each), computed by the caller.
     Returns:
       (free_index i32[n_beams * n_free_samples], hit_index i32[n_beams], hit_update
       f32[n_beams, 4], hit_rows i32[n_beams], hit_cols i32[n_beams], hit bool[n_beams]):
@@ -100,8 +102,10 @@ def scan_cells(
     res = config.resolution
     inv_res = 1.0 / res
     hit, free_length = beam_classes(ranges, params)
-    angle = pose[2] + beam_angles
-    dx, dy = jnp.cos(angle), jnp.sin(angle)
+    if directions is None:
+        angle = pose[2] + beam_angles
+        directions = (jnp.cos(angle), jnp.sin(angle))
+    dx, dy = directions
     # Grid coordinates (cells) of the sensor and the endpoints.
     su = (pose[0] - origin[0]) * inv_res
     sv = (pose[1] - origin[1]) * inv_res
@@ -185,19 +189,24 @@ def match_offers(
     res = config.resolution
     base = slot * (h * w)
     cell = rows * w + cols
-    c = counts.reshape(-1, 4)[base + jnp.where(valid, cell, 0)]  # [n, 4]
-    occupied = (c[:, 0] > 0) & (c[:, 0] > params.occ_threshold * c[:, 1])
-    inv_hits = 1.0 / jnp.maximum(c[:, 0], 1.0)
+    # Scalar gathers from the flat arrays, not gathers of 4-vectors and pairs: the same values,
+    # and on XLA's CPU backend a faster kernel (as in ``scan_matcher.endpoint_sq_distance``).
+    flat_counts = counts.reshape(-1)
+    kc = 4 * (base + jnp.where(valid, cell, 0))
+    hits, visits, sum_u, sum_v = (flat_counts[kc + f] for f in range(4))  # [n] each
+    occupied = (hits > 0) & (hits > params.occ_threshold * visits)
+    inv_hits = 1.0 / jnp.maximum(hits, 1.0)
     # c's mean hit point and c's lower-left corner, world metres.
     x0 = origin[0] + cols * res
     y0 = origin[1] + rows * res
-    mx = x0 + (c[:, 2] * inv_hits + 0.5) * res
-    my = y0 + (c[:, 3] * inv_hits + 0.5) * res
+    mx = x0 + (sum_u * inv_hits + 0.5) * res
+    my = y0 + (sum_v * inv_hits + 0.5) * res
     di = jnp.asarray([-1, -1, -1, 0, 0, 0, 1, 1, 1], jnp.int32)
     dj = jnp.asarray([-1, 0, 1, -1, 0, 1, -1, 0, 1], jnp.int32)
     q = cell[:, None] + di * w + dj  # [n, 9]
-    entry = match.reshape(-1, 2)[base + jnp.where(valid[:, None], q, 0)]  # [n, 9, 2]
-    ex, ey = entry[..., 0], entry[..., 1]
+    flat_match = match.reshape(-1)
+    km = 2 * (base + jnp.where(valid[:, None], q, 0))
+    ex, ey = flat_match[km], flat_match[km + 1]  # [n, 9] each
     qx = (x0 + 0.5 * res)[:, None] + dj * res  # q's centre
     qy = (y0 + 0.5 * res)[:, None] + di * res
     from_c = (ex >= x0[:, None]) & (ex < (x0 + res)[:, None]) & (ey >= y0[:, None]) & (ey < (y0 + res)[:, None])

@@ -39,8 +39,13 @@ class SLAMConfig:
         re-jittered every scan), bounding the cost of the map update.
       update_capacity: under ``vmap``, the filters of a batch that are due an update
         (``SLAMParams.linear_update``, ...) are matched and mapped in passes of
-        ``ceil(update_capacity * batch)`` filters, as many passes as needed: all due
-        updates run, and the cost follows the number due, not the batch (``filter.py``).
+        ``ceil(update_capacity * batch)`` filters, at most ``max_update_lanes`` (``None``:
+        no cap), as many passes as needed: all due updates run, and the cost follows the
+        number due, not the batch (``filter.py``).
+      max_update_lanes: the cap on a pass. On a CPU small passes are fastest, as a pass
+        pays for all its lanes whether or not each holds a due filter (docs/BENCHMARKS.md);
+        on an accelerator, where a pass runs its filters in parallel, ``None`` lets the
+        passes grow with the batch.
     """
 
     n_particles: int = 5
@@ -50,6 +55,7 @@ class SLAMConfig:
     matcher_iters: int = 18
     n_free_samples: int = 16
     update_capacity: float = 0.25
+    max_update_lanes: int | None = 2
 
     def __post_init__(self):
         h, w = self.map_shape
@@ -66,10 +72,14 @@ class SLAMConfig:
             raise ValueError("matcher_iters and n_free_samples must be >= 0")
         if not 0 < self.update_capacity <= 1:
             raise ValueError(f"update_capacity must be in (0, 1], got {self.update_capacity}")
+        if self.max_update_lanes is not None and self.max_update_lanes < 1:
+            raise ValueError(f"max_update_lanes must be >= 1 or None, got {self.max_update_lanes}")
 
     def update_lanes(self, batch: int) -> int:
-        """Filters matched together in one pass of a batch of ``batch`` (``update_capacity``)."""
-        return max(1, min(batch, math.ceil(self.update_capacity * batch)))
+        """Filters matched together in one pass of a batch of ``batch`` (``update_capacity``,
+        ``max_update_lanes``)."""
+        lanes = max(1, min(batch, math.ceil(self.update_capacity * batch)))
+        return lanes if self.max_update_lanes is None else min(lanes, self.max_update_lanes)
 
     @property
     def extent(self) -> tuple[float, float]:

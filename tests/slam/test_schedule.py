@@ -163,3 +163,14 @@ def test_a_batch_with_some_filters_due_equals_each_filter_alone(env1_scan):
                 np.testing.assert_array_equal(np.asarray(new.log_weights[e]), np.asarray(states.log_weights[e]))
         states = new
     chex.clear_trace_counter()
+
+
+def test_update_passes_are_a_fraction_of_the_batch_capped_at_max_update_lanes():
+    # The default: a quarter of the batch, at most 2 filters a pass.
+    assert [SLAMConfig().update_lanes(b) for b in (1, 2, 5, 8, 16, 256)] == [1, 1, 2, 2, 2, 2]
+    # No cap: the quarter of the batch, rounded up.
+    uncapped = SLAMConfig(max_update_lanes=None)
+    assert [uncapped.update_lanes(b) for b in (1, 5, 16, 256)] == [1, 2, 4, 64]
+    assert SLAMConfig(update_capacity=1.0, max_update_lanes=3).update_lanes(16) == 3
+    with pytest.raises(ValueError, match="max_update_lanes"):
+        SLAMConfig(max_update_lanes=0)
