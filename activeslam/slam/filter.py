@@ -351,8 +351,7 @@ def _map_passes(order, n_passes, k, map_keys, poses, counts, match, origin, rang
     # The beams' world directions, for every filter (due or not) before the passes: computed
     # inside a pass, XLA fuses the cos and sin into every consumer of the scan's cells and
     # evaluates them again for each of a hit's nine neighbours (the same values).
-    angle = poses[..., 2:3] + beam_angles[:, None, :]
-    dir_x, dir_y = jnp.cos(angle), jnp.sin(angle)
+    dir_x, dir_y = grid.beam_directions(poses, beam_angles[:, None, :])
 
     def map_pass(c, carry):
         count_rows, match_rows = carry

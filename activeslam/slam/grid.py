@@ -78,6 +78,13 @@ def _flat_cell(u: jnp.ndarray, v: jnp.ndarray, shape: tuple[int, int], margin: i
     return i, j, jnp.where(inside, i * w + j, h * w), inside
 
 
+def beam_directions(pose: jnp.ndarray, beam_angles: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """(cos, sin) of each beam's world angle ``pose[..., 2] + beam_angles`` (broadcast over
+    leading axes: poses f[..., 3], angles f[..., n_beams])."""
+    angle = pose[..., 2:3] + beam_angles
+    return jnp.cos(angle), jnp.sin(angle)
+
+
 def scan_cells(
     key: jax.Array,
     origin: jnp.ndarray,
@@ -90,8 +97,8 @@ def scan_cells(
 ) -> tuple[jnp.ndarray, ...]:
     """The cells one scan updates in one particle's grid (no grid read: index math only).
 
-    Args: as :func:`register_scan`'s; ``directions`` optionally gives the beams' world
-    directions (cos, sin of ``pose[2] + beam_angles``, f32[n_beams] each), computed by the caller.
+    Args: as :func:`register_scan`'s; ``directions`` optionally gives the beams'
+    :func:`beam_directions` (f32[n_beams] each), computed by the caller.
     Returns:
       (free_index i32[n_beams * n_free_samples], hit_index i32[n_beams], hit_update
       f32[n_beams, 4], hit_rows i32[n_beams], hit_cols i32[n_beams], hit bool[n_beams]):
@@ -102,10 +109,7 @@ def scan_cells(
     res = config.resolution
     inv_res = 1.0 / res
     hit, free_length = beam_classes(ranges, params)
-    if directions is None:
-        angle = pose[2] + beam_angles
-        directions = (jnp.cos(angle), jnp.sin(angle))
-    dx, dy = directions
+    dx, dy = beam_directions(pose, beam_angles) if directions is None else directions
     # Grid coordinates (cells) of the sensor and the endpoints.
     su = (pose[0] - origin[0]) * inv_res
     sv = (pose[1] - origin[1]) * inv_res
