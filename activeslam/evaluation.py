@@ -800,6 +800,8 @@ def record_rollout(env: Any, greedy_action: Callable, agent_state: Any, key: jax
         rec = {**step_record(action, reward, terminated, truncated, info), **particles_of(state, obs)}
         return (obs, state, ~(terminated | truncated) & (t + 1 < max_steps)), rec
 
+    live = jax.jit(live)  # traced once, for eval_shape and the cond (JAX's trace cache)
+
     def one_step(carry, t):
         example = jax.eval_shape(live, carry, t)[1]
         frozen = lambda c, t: (c[:2] + (jnp.zeros((), bool),), jax.tree.map(jnp.zeros_like, example))  # noqa: E731

@@ -87,6 +87,7 @@ def greedy_rollout(
         obs, state, done, rec = batched_step(k, state, action)
         return (obs, state, alive & ~done & (t + 1 < max_steps)), (alive, rec)
 
+    one_step = jax.jit(one_step)  # traced once, for eval_shape and the scan (as in policy_rollout)
     example = jax.eval_shape(lambda c: one_step(c, jnp.zeros((), jnp.int32))[1], (obs, state, jnp.ones((r, n), bool)))
     buffer = jax.tree.map(lambda s: jnp.zeros((padded,) + s.shape, s.dtype), example)
 
@@ -184,6 +185,10 @@ def policy_rollout(
         obs, state, memory, done, rec = batched_step(k, obs, state, memory, params)
         return (obs, state, memory, alive & ~done & (t + 1 < max_steps)), (alive, rec)
 
+    # Jitted, the step is traced once: by eval_shape (the records' shapes, for the buffer) and
+    # reused from JAX's trace cache by the scan below (an env step with its filter and a
+    # planning policy takes seconds to trace).
+    one_step = jax.jit(one_step)
     example = jax.eval_shape(lambda c: one_step(c, jnp.zeros((), jnp.int32))[1], (obs, state, memory, jnp.ones(n, bool)))
     buffer = jax.tree.map(lambda s: jnp.zeros((padded,) + s.shape, s.dtype), example)
 
