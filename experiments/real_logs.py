@@ -10,7 +10,9 @@ as a section of ``runs/benchmarks/SLAM.md`` (``--out``), or of docs/SLAM.md with
 ``--corruption TRANS ROT BIAS`` sets the odometry corruption (default 0.05 0.05 0.02).
 ``--split-bias`` also runs the filter under the corruption's two parts alone, the random
 noise (TRANS ROT 0) and the yaw bias (0 0 BIAS), and writes a second table (section
-``real-logs-bias``): which part of the corruption a log fails on.
+``real-logs-bias``): which part of the corruption a log fails on. ``--proposal gaussian``
+draws the matched particles from a Gaussian fit of the scan likelihood (docs/SLAM.md) and
+writes its tables to their own sections (``real-logs-gaussian``, ``real-logs-bias-gaussian``).
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--usable-range", type=float, default=None, metavar="M",
                         help="longest reading used (m; default: gmapping's maxUrange, 80, capped by each log's no-return "
                         "value)")
+    parser.add_argument("--proposal", choices=("mode", "gaussian"), default="mode",
+                        help="where an update puts a matched particle: the matcher's pose (default) or a draw from a "
+                        "Gaussian fit of the scan likelihood around it")
     parser.add_argument("--split-bias", action="store_true", help="also run the noise alone and the bias alone "
                         "(three times the runs) and write their table")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
@@ -82,36 +87,38 @@ def main(argv: list[str] | None = None) -> int:
 
     corruption = tuple(args.corruption) if args.corruption is not None else CORRUPTION
     rows = real_log_table(args.log_dir, seeds, args.particles, corruption=corruption, usable_range=args.usable_range,
-                          on_run=on_run)
+                          proposal=args.proposal, on_run=on_run)
+    suffix = "" if args.proposal == "mode" else f"-{args.proposal}"
+    proposal_note = "" if args.proposal == "mode" else f"; proposal {args.proposal}"
     command = "python -m experiments.real_logs LOG_DIR " + " ".join(
         a for a in (argv if argv is not None else sys.argv[1:]) if a != args.log_dir)
     per_seed = "; ".join(f"{r['log']} " + " / ".join(f"{a:.3f}" for a in r["ate"]) for r in rows)
     text = "\n".join([
         f"Command: `{command.strip()}`. Machine: {machine}. Corruption {_slashed(corruption)} "
         f"(translation, rotation, yaw bias); noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; "
-        "filter seed 0.",
+        f"filter seed 0{proposal_note}.",
         "",
         markdown(rows),
         "",
         f"ATE per noise seed (m): {per_seed}.",
     ])
     path = DOC if args.docs else pathlib.Path(args.out)
-    write_section("real-logs", text, path)
+    write_section("real-logs" + suffix, text, path)
     print(text)
     if args.split_bias:
         parts = bias_split(corruption)
         tables = {"both": rows}
         for name in ("noise only", "bias only"):
             tables[name] = real_log_table(args.log_dir, seeds, args.particles, corruption=parts[name],
-                                          usable_range=args.usable_range, on_run=on_run)
+                                          usable_range=args.usable_range, proposal=args.proposal, on_run=on_run)
         split = "\n".join([
             f"Command: `{command.strip()}`. Machine: {machine}. Columns: the corruption {_slashed(parts['both'])}, "
             f"its noise alone ({_slashed(parts['noise only'])}), its yaw bias alone ({_slashed(parts['bias only'])}); "
-            f"noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; filter seed 0.",
+            f"noise seeds {', '.join(map(str, seeds))}; {args.particles} particles; filter seed 0{proposal_note}.",
             "",
             bias_markdown(tables),
         ])
-        write_section("real-logs-bias", split, path)
+        write_section("real-logs-bias" + suffix, split, path)
         print(split)
     print(f"wrote {path}")
     return 0

@@ -5,7 +5,11 @@ update schedule (the default: an update every 1 m or 0.5 rad) and under an updat
 decision, and reports per map and schedule: the NEES of the filter's mean pose, Spearman's
 rank correlation between D-opt and the squared position error (95 % interval, bootstrap
 over episodes; "held" when it excludes zero), the 5/50/95 % percentiles of D-opt and the
-fraction of decisions where R_aug's term tanh(0.01 / D-opt) (Eq. 12) exceeds 0.99.
+fraction of decisions where R_aug's term tanh(0.01 / D-opt) (Eq. 12) exceeds 0.99, and
+how many episodes closed a loop and resampled at the loop-closing update (the first update
+back within 1 m of the start after having been 3 m away). ``--schedule`` runs one schedule
+only; ``--proposal gaussian`` draws the matched particles from a Gaussian fit of the scan
+likelihood (docs/SLAM.md) and writes its own section.
 
 Writes the tables as a section of ``runs/benchmarks/SLAM.md`` (``--out``), or of the
 project's docs/SLAM.md with ``--docs``.
@@ -31,6 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--percentile-episodes", type=int, default=10,
                         help="the first N episodes give the D-opt percentiles (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    parser.add_argument("--schedule", choices=("both", "gmapping", "every"), default="both",
+                        help="gmapping's (1 m / 0.5 rad), an update at every decision, or both (default)")
+    parser.add_argument("--proposal", choices=("mode", "gaussian"), default="mode",
+                        help="where an update puts a matched particle: the matcher's pose (default) or a draw from a "
+                        "Gaussian fit of the scan likelihood around it")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/SLAM.md instead")
@@ -44,19 +53,23 @@ def main(argv: list[str] | None = None) -> int:
     from activeslam.bench.slam_consistency import EVERY_DECISION, consistency, heuristic_runs, markdown
     from activeslam.runs.machine import machine_info
 
+    schedules = [("1 m / 0.5 rad", {}), ("every decision", EVERY_DECISION)]
+    schedules = {"both": schedules, "gmapping": schedules[:1], "every": schedules[1:]}[args.schedule]
+    static = {"slam_proposal": args.proposal}
     rows = []
     for map_name in maps:
-        for schedule, overrides in (("1 m / 0.5 rad", {}), ("every decision", EVERY_DECISION)):
-            runs = heuristic_runs(map_name, args.episodes, args.steps, args.seed, **overrides)
+        for schedule, overrides in schedules:
+            runs = heuristic_runs(map_name, args.episodes, args.steps, args.seed, static=static, **overrides)
             row = {"map": map_name, "schedule": schedule, **consistency(runs, args.percentile_episodes)}
             rows.append(row)
             print(f"{map_name} {schedule}: NEES median {row['nees_median']:.3g}, Spearman {row['spearman']:.2f} "
                   f"[{row['spearman_lo']:.2f}, {row['spearman_hi']:.2f}], D-opt median {row['d_opt_p50']:.2e}, "
-                  f"tanh > 0.99 on {100 * row['tanh_above_099']:.0f} %", flush=True)
+                  f"tanh > 0.99 on {100 * row['tanh_above_099']:.0f} %, resampled at {row['loop_resampled']} of "
+                  f"{row['loops']} loop closures", flush=True)
     command = "python -m experiments.slam_consistency " + " ".join(argv if argv is not None else sys.argv[1:])
     text = markdown(rows, machine_info(), command.strip())
     path = DOC if args.docs else pathlib.Path(args.out)
-    write_section("slam-consistency", text, path)
+    write_section("slam-consistency" + ("" if args.proposal == "mode" else f"-{args.proposal}"), text, path)
     print(f"wrote {path}")
     return 0
 

@@ -42,6 +42,7 @@ def real_log_table(
     corruption=CORRUPTION,
     filter_seed: int = 0,
     usable_range: float | None = None,
+    proposal: str = "mode",
     on_run=None,
 ) -> list[dict]:
     """Run the filter over every present log under every noise seed.
@@ -55,6 +56,7 @@ def real_log_table(
       filter_seed: the filter's own PRNG seed (the same for every run).
       usable_range: the longest reading used (m); None: the offline runner's default
         (``activeslam.slam.host.LOG_USABLE_RANGE``).
+      proposal: ``SLAMConfig.proposal`` (``"mode"``: gmapping's ROS node).
       on_run: optional ``f(name, seed, summary)`` called after each run (progress).
     Returns:
       one dict per present log: ``log``, ``scans``, ``beams``, ``seeds``, ``ate`` (per seed,
@@ -66,7 +68,7 @@ def real_log_table(
     from activeslam.slam.offline import run_carmen_log
     from activeslam.slam.types import SLAMConfig
 
-    config = SLAMConfig(n_particles=particles)
+    config = SLAMConfig(n_particles=particles, proposal=proposal)
     usable_range = LOG_USABLE_RANGE if usable_range is None else float(usable_range)
     rows = []
     for name in logs:

@@ -12,7 +12,9 @@ covariance Σ (Eq. 13-14), D-opt, whether it updated or resampled, and the true 
   over the decisions after the episode's first update, with a 95 % interval from a
   bootstrap over episodes (decisions of one episode are not independent);
 * the 5/50/95 % **percentiles of D-opt** over decisions and the fraction of decisions where
-  R_aug's uncertainty term ``tanh(η / D-opt)`` (η = 0.01, Eq. 12) exceeds 0.99.
+  R_aug's uncertainty term ``tanh(η / D-opt)`` (η = 0.01, Eq. 12) exceeds 0.99;
+* **loop closures**: the episodes that come back to their start (:func:`loop_closing_updates`)
+  and how many of them resampled at the loop-closing update (the paper's Fig. 7).
 """
 
 from __future__ import annotations
@@ -68,6 +70,20 @@ def spearman_with_interval(d_opt: np.ndarray, sq_err: np.ndarray, mask: np.ndarr
     return float(rho(every)), float(lo), float(hi)
 
 
+def loop_closing_updates(runs: dict, away: float = 3.0, near: float = 1.0) -> np.ndarray:
+    """i64[E]: each episode's loop-closing update, -1 where the episode closes no loop.
+
+    It is the first update (``updated``) at which the robot, having been at least ``away``
+    metres from where the episode started, is back within ``near`` metres of it (true
+    positions): there its scan sees again what the filter mapped first.
+    """
+    start = runs["pose"][:, :1, :2]
+    dist = np.linalg.norm(runs["pose"][..., :2] - start, axis=-1)
+    been_away = np.maximum.accumulate(dist >= away, axis=1)
+    closing = been_away & (dist <= near) & runs["updated"] & runs["alive"]
+    return np.where(closing.any(1), np.argmax(closing, axis=1), -1)
+
+
 def consistency(runs: dict, percentile_episodes: int = 10) -> dict:
     """The figures of the module docstring from :func:`heuristic_runs`' arrays."""
     mask = _after_first_update(runs)
@@ -77,7 +93,11 @@ def consistency(runs: dict, percentile_episodes: int = 10) -> dict:
     rho, lo, hi = spearman_with_interval(runs["d_opt"].astype(np.float64), sq, mask)
     first = runs["alive"][:percentile_episodes]
     d10 = runs["d_opt"][:percentile_episodes][first].astype(np.float64)
+    closing = loop_closing_updates(runs)
+    closed = np.nonzero(closing >= 0)[0]
     return {
+        "loops": int(closed.size),
+        "loop_resampled": int(runs["resampled"][closed, closing[closed]].sum()),
         "episodes": int(mask.shape[0]),
         "decisions": int(mask.sum()),
         "updates_per_decision": float(runs["updated"][runs["alive"]].mean()),
@@ -121,7 +141,18 @@ def markdown(rows: list[dict], machine: str, command: str) -> str:
     for r in rows:
         lines.append(f"| {r['map']} | {r['schedule']} | {r['percentile_episodes']} | {r['d_opt_p5']:.2e} | "
                      f"{r['d_opt_p50']:.2e} | {r['d_opt_p95']:.2e} | {100 * r['tanh_above_099']:.0f} % |")
+    if all("loops" in r for r in rows):
+        lines += [
+            "",
+            "| map | schedule | episodes | episodes closing a loop | resampled at the loop-closing update |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            share = f" ({100 * r['loop_resampled'] / r['loops']:.0f} %)" if r["loops"] else ""
+            lines.append(f"| {r['map']} | {r['schedule']} | {r['episodes']} | {r['loops']} | "
+                         f"{r['loop_resampled']}{share} |")
     return "\n".join(lines)
 
 
-__all__ = ["CHI2_3_95", "EVERY_DECISION", "consistency", "heuristic_runs", "markdown", "nees", "spearman_with_interval"]
+__all__ = ["CHI2_3_95", "EVERY_DECISION", "consistency", "heuristic_runs", "loop_closing_updates", "markdown", "nees",
+           "spearman_with_interval"]

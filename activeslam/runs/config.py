@@ -344,7 +344,8 @@ def _default_of(field: dataclasses.Field):
 
 
 def _coerce(name: str, text_or_value, default):
-    """``text_or_value`` as the type of ``default`` (bool, int, float, or a float vector)."""
+    """``text_or_value`` as the type of ``default`` (bool, int, float, a float vector, or the
+    text of a static ``config.`` choice such as ``slam_proposal``)."""
     value = text_or_value
     if isinstance(value, str):
         try:
@@ -371,6 +372,8 @@ def _coerce(name: str, text_or_value, default):
         if tuple(shape) != (len(values),):
             raise ConfigError(f"--set {name}: expected {shape[0]} comma-separated numbers, got {len(values)}")
         return [float(v) for v in values]
+    if isinstance(default, str) and name.startswith("config."):  # a static choice, checked by TaskConfig
+        return text_or_value if isinstance(text_or_value, str) else str(value)
     raise ConfigError(f"--set {name}: cannot be set from the command line")
 
 

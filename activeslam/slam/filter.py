@@ -10,7 +10,8 @@ One call of :func:`filter_step` processes one odometry increment and one scan:
    runs steps 3-6; between updates the particles diffuse under the motion model alone;
 3. **scan matching**: each particle's pose is refined by hill climbing on its own map,
    falling back to the motion-model pose when the best score is not above ``min_score``
-   (``scan_matcher.py``);
+   (``scan_matcher.py``); with ``SLAMConfig.proposal = "gaussian"`` a matched particle is
+   then drawn from a Gaussian fit of the scan likelihood around its matched pose;
 4. **weights**: the log-likelihood of the scan at the refined pose is added to the
    particle's log-weight; the normalised weights are
    ``w̄ ∝ exp((log w - max log w) / (ogain * n))`` and ``N_eff = 1 / Σ w̄²``;
@@ -450,6 +451,19 @@ def _update_batch(due, keys, drawn, log_weights, counts, match, origin, ranges, 
             return scan_matcher.scan_likelihood(d2, usable, prm)
 
         ll = jax.vmap(jax.vmap(likelihood, in_axes=(None, 0, None, None, None, None, 0)))(org, pz, bx, by, usable, prm, slots)
+        if config.proposal == "gaussian":
+            # Draw each matched particle from the likelihood's Laplace fit around its matched
+            # pose; its weight increment is the fit's evidence (a failed match keeps the
+            # motion-model pose and its likelihood, as above).
+            fit = lambda org, pose, bx, by, usable, prm, slot: scan_matcher.laplace_proposal(  # noqa: E731
+                match_rows, org, pose, bx, by, usable, prm, config, slot)
+            scale, _, log_ev = jax.vmap(jax.vmap(fit, in_axes=(None, 0, None, None, None, None, 0)))(
+                org, pz, bx, by, usable, prm, slots)
+            noise = jax.vmap(lambda kk: jax.random.normal(jax.random.fold_in(kk, 1), (p, 3)))(keys[e, 1])
+            drawn_pz = pz + jnp.einsum("kpij,kpj->kpi", scale, noise)
+            drawn_pz = drawn_pz.at[..., 2].set(wrap_angle(drawn_pz[..., 2]))
+            pz = jnp.where(ok[..., None], drawn_pz, pz)
+            ll = jnp.where(ok, log_ev, ll)
         put = lambda a, v: a.at[idx].set(v, mode="drop")  # noqa: E731
         return (put(poses, pz), put(lw, log_weights[e] + ll), put(score, sc), put(loglik, ll), put(matched, ok),
                 put(evaluations, ev))

@@ -17,6 +17,13 @@ the current score, otherwise halve both steps; stop after ``max_halvings`` halvi
 once no move helps. The number of iterations is fixed (``SLAMConfig.matcher_iters``,
 6 poses each) so that shapes stay static: a particle that converged early stops moving.
 
+Proposal (``SLAMConfig.proposal``): gmapping's ROS node moves each particle to the matched
+pose (``"mode"``). ``"gaussian"`` draws it instead from a Gaussian fitted to the scan
+likelihood around that pose, the improved proposal of Grisetti, Stachniss and Burgard (2007,
+"Improved techniques for grid mapping with Rao-Blackwellized particle filters", Sec. IV):
+here a Laplace fit (:func:`laplace_proposal`), so that the particles keep the spread the
+scan leaves them instead of collapsing onto the matcher's optimum.
+
 Shapes: one particle's table, ``match: f32[H, W, 2]``; vmap over particles and environments.
 Every lookup also takes ``slot``: the table may be a stack ``f32[S, H, W, 2]`` of many
 particles' tables (of a whole batch of filters), of which the lookups read table ``slot``
@@ -25,8 +32,11 @@ without copying it (the filter's scheduled update matches a subset of a batch th
 
 from __future__ import annotations
 
+import itertools
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from activeslam.slam.types import NO_MATCH, SLAMConfig, SLAMParams
 
@@ -34,6 +44,9 @@ from activeslam.slam.types import NO_MATCH, SLAMConfig, SLAMParams
 _MOVES_X = (1.0, -1.0, 0.0, 0.0, 0.0, 0.0)
 _MOVES_Y = (0.0, 0.0, -1.0, 1.0, 0.0, 0.0)
 _MOVES_T = (0.0, 0.0, 0.0, 0.0, 1.0, -1.0)
+
+# The 27 poses of a 3x3x3 stencil around a pose, in steps of (lstep, lstep, astep).
+_STENCIL = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)), np.float32)
 
 
 def beam_points(ranges: jnp.ndarray, beam_angles: jnp.ndarray, usable: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
@@ -173,3 +186,73 @@ def hill_climb(
     )
     x, y, t, current, *_, evaluations = jax.lax.fori_loop(0, config.matcher_iters, body, init)
     return jnp.stack([x, y, t]), current, evaluations
+
+
+def laplace_fit(loglik, pose: jnp.ndarray, h: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """Gaussian (Laplace) fit of a log-likelihood around ``pose`` from a 3x3x3 stencil.
+
+    ``loglik`` is evaluated at ``pose + k * h`` for k in {-1, 0, 1}³; its Hessian by central
+    differences (exact for a quadratic), in units of the steps ``h``, gives the precision
+    ``-H``, whose eigenvalues are floored at 1: along a direction that the log-likelihood
+    does not constrain within the stencil the standard deviation is one step, never more.
+
+    Args:
+      loglik: f(f32[3]) -> f32[]; pose: f32[3]; h: f32[3] the steps (all > 0).
+    Returns:
+      (scale f32[3, 3], sigma f32[3, 3], log_evidence f32[]): ``pose + scale @ n`` with
+      ``n ~ N(0, I)`` draws from the fit, ``sigma = scale @ scale.T`` is its covariance,
+      and ``log_evidence = loglik(pose) + ½ log det sigma`` is the log of the likelihood's
+      integral under the fit up to a constant.
+    """
+    offsets = jnp.asarray(_STENCIL, pose.dtype) * h
+    grid = jax.vmap(loglik)(pose + offsets).reshape(3, 3, 3)  # index 0, 1, 2: step -1, 0, +1 per axis
+    centre = grid[1, 1, 1]
+    eye = np.eye(3, dtype=int)
+
+    def at(i, si, j=None, sj=0):
+        k = 1 + si * eye[i] + (0 if j is None else sj * eye[j])
+        return grid[tuple(k)]
+
+    rows = []
+    for i in range(3):
+        rows.append(jnp.stack([
+            at(i, 1) - 2.0 * centre + at(i, -1) if i == j else
+            0.25 * (at(i, 1, j, 1) - at(i, 1, j, -1) - at(i, -1, j, 1) + at(i, -1, j, -1))
+            for j in range(3)]))
+    precision = -jnp.stack(rows)
+    precision = 0.5 * (precision + precision.T)
+    lam, vec = jnp.linalg.eigh(precision)
+    lam = jnp.maximum(lam, 1.0)
+    scale = h[:, None] * (vec / jnp.sqrt(lam))
+    sigma = scale @ scale.T
+    log_evidence = centre - 0.5 * jnp.sum(jnp.log(lam)) + jnp.sum(jnp.log(h))
+    return scale, sigma, log_evidence
+
+
+def laplace_proposal(
+    match: jnp.ndarray,
+    origin: jnp.ndarray,
+    pose: jnp.ndarray,
+    bx: jnp.ndarray,
+    by: jnp.ndarray,
+    usable: jnp.ndarray,
+    params: SLAMParams,
+    config: SLAMConfig,
+    slot: jnp.ndarray | int = 0,
+) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """:func:`laplace_fit` of the scan log-likelihood (:func:`scan_likelihood`) around a
+    matched pose, with steps ``(lstep, lstep, astep)``.
+
+    Args: as :func:`hill_climb`; ``pose`` f32[3] is the matched pose.
+    Returns:
+      (scale, sigma, log_evidence) as :func:`laplace_fit` (sigma in m, m, rad); the
+      evidence is the particle's weight increment when it is drawn from the fit and the
+      motion prior is flat across the likelihood's peak.
+    """
+
+    def loglik(q):
+        d2 = endpoint_sq_distance(match, origin, q[0], q[1], jnp.cos(q[2]), jnp.sin(q[2]), bx, by, config, slot)
+        return scan_likelihood(d2, usable, params)
+
+    h = jnp.stack([params.lstep, params.lstep, params.astep]).astype(pose.dtype)
+    return laplace_fit(loglik, pose, h)

@@ -21,6 +21,9 @@ from flax import struct
 # far enough from any endpoint that exp(-d^2 / sigma) underflows to exactly 0.
 NO_MATCH = 1.0e4
 
+PROPOSALS = ("mode", "gaussian")
+"""Where an update puts a matched particle (``SLAMConfig.proposal``)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class SLAMConfig:
@@ -46,6 +49,10 @@ class SLAMConfig:
         pays for all its lanes whether or not each holds a due filter (docs/BENCHMARKS.md);
         on an accelerator, where a pass runs its filters in parallel, ``None`` lets the
         passes grow with the batch.
+      proposal: where an update puts a matched particle: ``"mode"``, at the matcher's
+        pose (gmapping's ROS node), or ``"gaussian"``, at a draw from a Gaussian fitted to
+        the scan likelihood around it (Grisetti et al.'s improved proposal;
+        ``scan_matcher.laplace_proposal``), its weight increment the fit's evidence.
     """
 
     n_particles: int = 5
@@ -56,6 +63,7 @@ class SLAMConfig:
     n_free_samples: int = 16
     update_capacity: float = 0.25
     max_update_lanes: int | None = 2
+    proposal: str = "mode"
 
     def __post_init__(self):
         h, w = self.map_shape
@@ -74,6 +82,8 @@ class SLAMConfig:
             raise ValueError(f"update_capacity must be in (0, 1], got {self.update_capacity}")
         if self.max_update_lanes is not None and self.max_update_lanes < 1:
             raise ValueError(f"max_update_lanes must be >= 1 or None, got {self.max_update_lanes}")
+        if self.proposal not in PROPOSALS:
+            raise ValueError(f"proposal must be one of {PROPOSALS}, got {self.proposal!r}")
 
     def update_lanes(self, batch: int) -> int:
         """Filters matched together in one pass of a batch of ``batch`` (``update_capacity``,

@@ -39,7 +39,7 @@ from flax import struct
 from activeslam.autoreset import AutoResetInfo, AutoResetWrapper
 from activeslam.slam import host
 from activeslam.slam.filter import filter_step, reset_filter, reset_where
-from activeslam.slam.types import FilterState, SLAMConfig, SLAMParams
+from activeslam.slam.types import PROPOSALS, FilterState, SLAMConfig, SLAMParams
 from activeslam.task.rewards import RewardFn, RewardParams, extrinsic_reward, make_reward
 from activeslam.world.env import EnvConfig, EnvParams, EnvState, WorldEnv, WorldInfo, spare_key
 from activeslam.world.io import load_map
@@ -53,15 +53,16 @@ class TaskConfig(EnvConfig):
     Attributes (beyond :class:`~activeslam.world.env.EnvConfig`'s):
       slam: run a particle filter beside the world; ``info`` then reports its ``sigma``
         (3x3), every criterion, ``n_eff`` and ``resampled``.
-      slam_particles, slam_matcher_iters, slam_free_samples: the filter's shapes
-        (:class:`~activeslam.slam.SLAMConfig`). Its grid covers the world map plus
-        ``host.MARGIN_CELLS`` cells a side at the map's resolution.
+      slam_particles, slam_matcher_iters, slam_free_samples, slam_proposal: the filter's
+        shapes and proposal (:class:`~activeslam.slam.SLAMConfig`). Its grid covers the
+        world map plus ``host.MARGIN_CELLS`` cells a side at the map's resolution.
     """
 
     slam: bool = False
     slam_particles: int = 5
     slam_matcher_iters: int = 18
     slam_free_samples: int = 16
+    slam_proposal: str = "mode"
 
     def __post_init__(self):
         super().__post_init__()
@@ -69,6 +70,8 @@ class TaskConfig(EnvConfig):
             raise ValueError(f"slam_particles must be >= 1, got {self.slam_particles}")
         if self.slam_matcher_iters < 0 or self.slam_free_samples < 0:
             raise ValueError("slam_matcher_iters and slam_free_samples must be >= 0")
+        if self.slam_proposal not in PROPOSALS:
+            raise ValueError(f"slam_proposal must be one of {PROPOSALS}, got {self.slam_proposal!r}")
 
     def slam_config(self, map_shape: tuple[int, int]) -> SLAMConfig:
         """The filter's static config for a world map of ``map_shape`` cells."""
@@ -79,6 +82,7 @@ class TaskConfig(EnvConfig):
             map_shape=shape,
             matcher_iters=self.slam_matcher_iters,
             n_free_samples=self.slam_free_samples,
+            proposal=self.slam_proposal,
         )
 
 

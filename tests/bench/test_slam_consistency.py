@@ -3,7 +3,14 @@
 import numpy as np
 from scipy import stats
 
-from activeslam.bench.slam_consistency import CHI2_3_95, consistency, heuristic_runs, nees, spearman_with_interval
+from activeslam.bench.slam_consistency import (
+    CHI2_3_95,
+    consistency,
+    heuristic_runs,
+    loop_closing_updates,
+    nees,
+    spearman_with_interval,
+)
 
 
 def test_nees_of_gaussian_errors_is_chi2_with_3_dof():
@@ -37,6 +44,25 @@ def test_spearman_interval_covers_the_truth_and_excludes_zero_only_when_related(
     assert lo < 0 < hi
 
 
+def test_the_loop_closing_update_is_the_first_update_back_at_the_start():
+    # Episode 0 drives 5 m out along x and back at 0.25 m a decision, updating every 3rd
+    # decision; episode 1 turns back at 2 m (never 3 m away); episode 2 never comes back.
+    t = np.arange(41)
+    out_and_back = np.minimum(t, 40 - t) * 0.25
+    x = np.stack([out_and_back, np.minimum(out_and_back, 2.0), t * 0.25])
+    pose = np.zeros((3, 41, 3))
+    pose[..., 0] = x + 1.0  # the start is not the origin
+    updated = np.broadcast_to(t % 3 == 0, (3, 41)).copy()
+    runs = {"pose": pose, "updated": updated, "alive": np.ones((3, 41), bool)}
+    closing = loop_closing_updates(runs)
+    # Back within 1 m from decision 36 on (x = 1.0 m); the first update there is decision 36.
+    assert closing.tolist() == [36, -1, -1]
+    runs["updated"][0, 36] = False
+    assert loop_closing_updates(runs)[0] == 39
+    runs["alive"][0, 37:] = False  # the episode ended before it came back
+    assert loop_closing_updates(runs)[0] == -1
+
+
 def test_heuristic_runs_report_the_filter_beside_the_truth():
     runs = heuristic_runs("env1", 3, 24)
     assert runs["mu"].shape == (3, 24, 3) and runs["sigma"].shape == (3, 24, 3, 3)
@@ -49,3 +75,5 @@ def test_heuristic_runs_report_the_filter_beside_the_truth():
     assert c["episodes"] == 3 and c["percentile_episodes"] == 2
     assert 0 < c["d_opt_p5"] <= c["d_opt_p50"] <= c["d_opt_p95"]
     assert 0 <= c["tanh_above_099"] <= 1 and c["nees_median"] > 0
+    # 24 decisions (7 m) round env1's circuit close no loop.
+    assert c["loops"] == 0 and c["loop_resampled"] == 0

@@ -28,6 +28,12 @@ def _corridor() -> GridMap:
 @pytest.fixture(scope="module")
 def straight_drives():
     """64 seeds driving 20 decisions (6 m) straight down a corridor: scans and odometry."""
+    return corridor_drives(N_SEEDS, N_STEPS)
+
+
+def corridor_drives(n_seeds: int, n_steps: int):
+    """(env, params, ranges [n_seeds, n_steps + 1, beams], odometry [n_seeds, n_steps, 3]) of
+    ``n_seeds`` seeds driving ``n_steps`` decisions straight down ``_corridor()``."""
     env = WorldEnv(coverage=False)
     params = env.make_params(_corridor())
 
@@ -38,10 +44,10 @@ def straight_drives():
             obs, state, info = env.step(k, state, 0, params)
             return state, (obs, info.odom_delta)
 
-        _, (scans, deltas) = jax.lax.scan(body, state, jax.random.split(key, N_STEPS))
+        _, (scans, deltas) = jax.lax.scan(body, state, jax.random.split(key, n_steps))
         return jnp.concatenate([obs[None], scans]), deltas
 
-    ranges, deltas = jax.jit(jax.vmap(drive))(jax.random.split(jax.random.key(0), N_SEEDS))
+    ranges, deltas = jax.jit(jax.vmap(drive))(jax.random.split(jax.random.key(0), n_seeds))
     return env, params, ranges, deltas
 
 
