@@ -195,7 +195,8 @@ class FilterInfo:
       weights: f32[P] normalised weights after this step (uniform after resampling).
       particles: f32[P, 3] the particle poses after this step (after resampling).
       score: f32[P], likelihood: f32[P] each particle's matcher score and log-likelihood
-        (0 at a step without update).
+        (with ``proposal = "gaussian"``, of a matched particle: the fit's log-evidence, its
+        weight increment; 0 at a step without update).
       matched: bool[P] whether the matched pose was kept (score > min_score).
       evaluations: i32[P] poses scored by the matcher.
       criteria: every criterion of ``sigma`` by its record key (``d_opt``, ``entropy``, ...:
