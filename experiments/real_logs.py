@@ -22,7 +22,7 @@ import pathlib
 import sys
 
 from experiments.benchmark import write_section
-from experiments.cli import ArgumentParser
+from experiments.cli import ArgumentParser, add_proposal_flag
 
 DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "SLAM.md"
 DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "SLAM.md"
@@ -44,9 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--usable-range", type=float, default=None, metavar="M",
                         help="longest reading used (m; default: gmapping's maxUrange, 80, capped by each log's no-return "
                         "value)")
-    parser.add_argument("--proposal", choices=("mode", "gaussian"), default="mode",
-                        help="where an update puts a matched particle: the matcher's pose (default) or a draw from a "
-                        "Gaussian fit of the scan likelihood around it")
+    add_proposal_flag(parser)
     parser.add_argument("--split-bias", action="store_true", help="also run the noise alone and the bias alone "
                         "(three times the runs) and write their table")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "

@@ -21,7 +21,7 @@ import pathlib
 import sys
 
 from experiments.benchmark import write_section
-from experiments.cli import ArgumentParser
+from experiments.cli import ArgumentParser, add_proposal_flag
 
 DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "SLAM.md"
 DEFAULT_OUT = pathlib.Path("runs") / "benchmarks" / "SLAM.md"
@@ -37,9 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     parser.add_argument("--schedule", choices=("both", "gmapping", "every"), default="both",
                         help="gmapping's (1 m / 0.5 rad), an update at every decision, or both (default)")
-    parser.add_argument("--proposal", choices=("mode", "gaussian"), default="mode",
-                        help="where an update puts a matched particle: the matcher's pose (default) or a draw from a "
-                        "Gaussian fit of the scan likelihood around it")
+    add_proposal_flag(parser)
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/SLAM.md instead")

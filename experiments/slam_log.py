@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.cli import ArgumentParser
+from experiments.cli import ArgumentParser, add_proposal_flag
 
 
 def _checked(convert, ok, need: str):
@@ -103,9 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--matcher-iters", type=_at_least(0), default=18, help="hill-climbing iterations (6 poses each)")
     ap.add_argument("--free-samples", type=_at_least(0), default=16, help="free-space samples per beam")
-    ap.add_argument("--proposal", choices=("mode", "gaussian"), default="mode",
-                    help="where an update puts a matched particle: at the matcher's pose (gmapping's ROS node, the "
-                    "default) or at a draw from a Gaussian fit of the scan likelihood around it (docs/SLAM.md)")
+    add_proposal_flag(ap)
     ap.add_argument("--fov", type=DEGREES, default=None, help="laser field of view (degrees; default: the log's PARAM or 180)")
     ap.add_argument("--max-scans", type=_at_least(2), default=None, help="use only the first scans")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")

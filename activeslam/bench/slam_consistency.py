@@ -141,16 +141,14 @@ def markdown(rows: list[dict], machine: str, command: str) -> str:
     for r in rows:
         lines.append(f"| {r['map']} | {r['schedule']} | {r['percentile_episodes']} | {r['d_opt_p5']:.2e} | "
                      f"{r['d_opt_p50']:.2e} | {r['d_opt_p95']:.2e} | {100 * r['tanh_above_099']:.0f} % |")
-    if all("loops" in r for r in rows):
-        lines += [
-            "",
-            "| map | schedule | episodes | episodes closing a loop | resampled at the loop-closing update |",
-            "|---|---|---|---|---|",
-        ]
-        for r in rows:
-            share = f" ({100 * r['loop_resampled'] / r['loops']:.0f} %)" if r["loops"] else ""
-            lines.append(f"| {r['map']} | {r['schedule']} | {r['episodes']} | {r['loops']} | "
-                         f"{r['loop_resampled']}{share} |")
+    lines += [
+        "",
+        "| map | schedule | episodes | episodes closing a loop | resampled at the loop-closing update |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        share = f" ({100 * r['loop_resampled'] / r['loops']:.0f} %)" if r["loops"] else ""
+        lines.append(f"| {r['map']} | {r['schedule']} | {r['episodes']} | {r['loops']} | {r['loop_resampled']}{share} |")
     return "\n".join(lines)
 
 

@@ -93,6 +93,10 @@ def test_an_unknown_proposal_is_refused():
 
 def test_the_proposal_is_settable_from_the_command_line_and_checked():
     from activeslam.runs.config import ConfigError, parse_overrides
+    from activeslam.slam.types import PROPOSALS
+    from experiments.cli import PROPOSALS as FLAG_CHOICES
+
+    assert FLAG_CHOICES == PROPOSALS  # --proposal's choices mirror the filter's
 
     assert parse_overrides(["config.slam_proposal=gaussian"]) == {"config.slam_proposal": "gaussian"}
     with pytest.raises(ConfigError, match="slam_proposal must be one of"):
