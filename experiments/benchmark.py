@@ -84,7 +84,7 @@ def raycast_section(rows: list[dict], machine: str, command: str) -> str:
 
 
 def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, command: str,
-                 training: dict | None = None) -> str:
+                 training: dict | None = None, learner: dict | None = None) -> str:
     lines = [
         "| N envs | particles | beams | cells | matcher iters | SLAM grid | compile (s) | SLAM env-steps/s |",
         "|---|---|---|---|---|---|---|---|",
@@ -123,6 +123,9 @@ def slam_section(rows: list[dict], world_rows: list[dict] | None, machine: str, 
         out += ["", f"Training with the filter (D3QN on R_aug, {training['map']}, {training['seeds']} seeds vmapped, "
                 f"one env each, {training['steps']}-step chunks after the first): "
                 f"{training['env_steps_per_s']:,.0f} env-steps/s (first chunk, compiling: {training['compile_s']:.1f} s)."]
+    if learner:
+        out.append(f"The same runs on R_F without the filter (the learner's and the world's share, the ceiling of "
+                   f"training with it): {learner['env_steps_per_s']:,.0f} env-steps/s.")
     return "\n".join(out)
 
 
@@ -399,11 +402,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.quick:
             rows, world = benchmark_slam((1,), args.map, steps=4, repeats=1), None
             training = benchmark_slam_training(seeds=2, map_name=args.map, steps=8, repeats=1)
+            learner = benchmark_slam_training(seeds=2, map_name=args.map, steps=8, repeats=1, slam=False)
         else:
             rows = benchmark_slam((1, 16, 64, 256), args.map, steps=40)
             world = benchmark_env(args.map, sizes=(4096,), coverage_sizes=(), numpy_steps=50)
             training = benchmark_slam_training(seeds=5, map_name="env2", steps=200)
-        text = slam_section(rows, world, machine, command, training)
+            learner = benchmark_slam_training(seeds=5, map_name="env2", steps=200, slam=False)
+        text = slam_section(rows, world, machine, command, training, learner)
     elif args.what == "learner":
         from activeslam.bench.learner import benchmark_learner
         from activeslam.bench.sb3_reference import benchmark_sb3_dqn, sb3_missing

@@ -33,6 +33,17 @@ def _slashed(corruption) -> str:
     return " / ".join(f"{c:g}" for c in corruption)
 
 
+def section_suffix(proposal: str, particles: int, corruption: tuple, usable_range: float | None) -> str:
+    """What a run's section names add to ``real-logs``: each setting that is not the default
+    (``-gaussian-particles-30``), so that such a run never writes over the defaults' tables."""
+    from activeslam.bench.real_logs import CORRUPTION
+
+    suffix = "" if proposal == "mode" else f"-{proposal}"
+    suffix += "" if particles == 5 else f"-particles-{particles}"
+    suffix += "" if tuple(corruption) == tuple(CORRUPTION) else "-corruption-" + "-".join(f"{c:g}" for c in corruption)
+    return suffix + ("" if usable_range is None else f"-usable-range-{usable_range:g}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.real_logs", description=__doc__)
     parser.add_argument("log_dir", help="folder holding the NAME-corrected.log.gz files")
@@ -86,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     corruption = tuple(args.corruption) if args.corruption is not None else CORRUPTION
     rows = real_log_table(args.log_dir, seeds, args.particles, corruption=corruption, usable_range=args.usable_range,
                           proposal=args.proposal, on_run=on_run)
-    suffix = "" if args.proposal == "mode" else f"-{args.proposal}"
+    suffix = section_suffix(args.proposal, args.particles, corruption, args.usable_range)
     proposal_note = "" if args.proposal == "mode" else f"; proposal {args.proposal}"
     command = "python -m experiments.real_logs LOG_DIR " + " ".join(
         a for a in (argv if argv is not None else sys.argv[1:]) if a != args.log_dir)

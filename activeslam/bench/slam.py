@@ -114,15 +114,17 @@ def benchmark_slam(
 
 
 def benchmark_slam_training(seeds: int = 5, map_name: str = "env2", steps: int = 200, repeats: int = 2,
-                            agent: str = "d3qn", **filter_overrides) -> dict:
+                            agent: str = "d3qn", slam: bool = True, **filter_overrides) -> dict:
     """Training env-steps/s of ``seeds`` D3QN runs vmapped in one program, one env each, on
     R_aug (Eq. 12: the filter in every env), after a first chunk that compiles and fills
     the replay: the paper's D3QN‡ setting (random init: the throughput does not depend on it).
+    With ``slam=False`` the same runs train on R_F (Eq. 11) without the filter: the learner's
+    and the world's share of the time, the ceiling of training with the filter.
 
     Returns:
-      ``{"seeds", "map", "steps", "compile_s", "env_steps_per_s"}``.
+      ``{"seeds", "map", "steps", "slam", "compile_s", "env_steps_per_s"}``.
     """
-    env = ActiveSLAMEnv(slam=True, reward="aug", coverage=False)
+    env = ActiveSLAMEnv(slam=slam, reward="aug" if slam else "extrinsic", coverage=False)
     params = env.make_params(map_name, **filter_overrides)
     cfg = dqn_config(agent, init="random")
     cfg = dqn_config(agent, init="random", learning_starts=cfg.batch_size)
@@ -140,7 +142,7 @@ def benchmark_slam_training(seeds: int = 5, map_name: str = "env2", steps: int =
         return logs.loss
 
     seconds = best_time(chunk, repeats)
-    return {"seeds": seeds, "map": map_name, "steps": steps, "compile_s": compile_s,
+    return {"seeds": seeds, "map": map_name, "steps": steps, "slam": slam, "compile_s": compile_s,
             "env_steps_per_s": seeds * steps / seconds}
 
 

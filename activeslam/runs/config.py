@@ -315,9 +315,7 @@ class ExperimentConfig:
 
     def env_settings(self) -> tuple[dict, dict]:
         """(TaskConfig fields, TaskParams fields by name) that ``overrides`` set."""
-        config = {k.split(".", 1)[1]: v for k, v in self.overrides.items() if k.startswith("config.")}
-        params = {k.split(".", 1)[1]: v for k, v in self.overrides.items() if not k.startswith("config.")}
-        return config, params
+        return split_overrides(self.overrides)
 
 
 def defaults() -> dict:
@@ -410,6 +408,14 @@ def check_overrides(overrides: dict) -> dict:
     except (TypeError, ValueError) as err:
         raise ConfigError(f"--set config.*: {err}") from None
     return out
+
+
+def split_overrides(overrides: dict) -> tuple[dict, dict]:
+    """Checked ``--set`` overrides as (TaskConfig fields, TaskParams fields by name): the
+    keyword arguments of ``TaskConfig(...)`` and of ``ActiveSLAMEnv.make_params(map, ...)``."""
+    config = {k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith("config.")}
+    params = {k.split(".", 1)[1]: v for k, v in overrides.items() if not k.startswith("config.")}
+    return config, params
 
 
 def has_checkpoint(workdir: str) -> bool:

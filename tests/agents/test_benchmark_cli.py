@@ -2,7 +2,7 @@
 
 import pytest
 
-from experiments.benchmark import learner_ratios, learner_section
+from experiments.benchmark import learner_ratios, learner_section, slam_section
 
 
 def _fused(n, mode, agent, env_steps_per_s, updates_per_s=2_000.0):
@@ -48,6 +48,19 @@ def test_section_prints_rows_and_ratio_lines():
     assert "one learner on one env, one update per step: ×6.0 decisions/s (updates alone: ×8.0)" in text
     assert "5 seeds vmapped in one program against one SB3 process: ×20.0 env-steps/s" in text
     assert "Machine: test machine" in text and "1,000-step warm-up" in text
+
+
+def test_slam_section_puts_the_training_rate_beside_its_ceiling_without_the_filter():
+    rows = [dict(n_envs=16, particles=5, beams=100, resolution=0.05, matcher_iters=18, map_shape=(232, 232),
+                 compile_s=9.5, steps_per_s=4321.0)]
+    training = dict(map="env2", seeds=5, steps=200, slam=True, compile_s=18.0, env_steps_per_s=1100.0)
+    learner = dict(map="env2", seeds=5, steps=200, slam=False, compile_s=6.0, env_steps_per_s=2500.0)
+    text = slam_section(rows, None, "m", "cmd", training, learner)
+    assert "| 16 | 5 | 100 | 0.05 m | 18 | 232×232 | 9.50 | 4,321 |" in text
+    assert "Best: 4,321 SLAM env-steps/s at N = 16." in text
+    assert "one env each, 200-step chunks after the first): 1,100 env-steps/s" in text
+    assert "without the filter (the learner's and the world's share, the ceiling of training with it): 2,500" in text
+    assert "without the filter" not in slam_section(rows, None, "m", "cmd", training)
 
 
 def test_section_without_sb3_carries_the_note():

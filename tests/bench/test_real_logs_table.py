@@ -66,3 +66,12 @@ def test_the_log_runners_defaults_are_the_hosts():
     parser = _parser()
     assert parser.get_default("usable_range") == LOG_USABLE_RANGE
     assert parser.get_default("motion_noise") == LOG_MOTION_NOISE
+
+
+def test_a_run_with_other_settings_writes_its_own_sections():
+    from experiments.real_logs import section_suffix
+
+    assert section_suffix("mode", 5, CORRUPTION, None) == ""
+    assert section_suffix("gaussian", 5, CORRUPTION, None) == "-gaussian"
+    assert section_suffix("mode", 30, CORRUPTION, None) == "-particles-30"
+    assert section_suffix("gaussian", 30, (0.05, 0.05, 0.0), 30.0) == "-gaussian-particles-30-corruption-0.05-0.05-0-usable-range-30"

@@ -77,3 +77,40 @@ def test_heuristic_runs_report_the_filter_beside_the_truth():
     assert 0 <= c["tanh_above_099"] <= 1 and c["nees_median"] > 0
     # 24 decisions (7 m) round env1's circuit close no loop.
     assert c["loops"] == 0 and c["loop_resampled"] == 0
+
+
+def test_set_reaches_every_run_and_names_its_own_section(tmp_path):
+    from experiments import slam_consistency
+
+    out = tmp_path / "SLAM.md"
+    base = ["--maps", "env1", "--episodes", "2", "--steps", "30", "--schedule", "gmapping", "--out", str(out)]
+    assert slam_consistency.main(base) == 0
+    # N_eff < 1.0 * n at every update whose weights are not all equal: a resampling at every update.
+    assert slam_consistency.main(base + ["--set", "filter.resample_threshold=1.0"]) == 0
+    doc = out.read_text()
+    name = "slam-consistency-filter.resample_threshold-1.0"
+    assert name == slam_consistency.section_name("mode", {"filter.resample_threshold": 1.0})
+    default = doc.split("<!-- slam-consistency:start -->")[1].split("<!-- slam-consistency:end -->")[0]
+    changed = doc.split(f"<!-- {name}:start -->")[1].split(f"<!-- {name}:end -->")[0]
+    assert "--set filter.resample_threshold=1.0" in changed
+
+    def resamplings(section):  # the first table's "resamplings / episode" column
+        header, _, row = [line for line in section.splitlines() if line.startswith("|")][:3]
+        return float(row.split("|")[header.split("|").index(" resamplings / episode ")])
+
+    updates = heuristic_runs("env1", 2, 30, static={"slam_proposal": "mode"})["updated"].sum(1).mean()
+    assert resamplings(changed) >= updates - 1 > resamplings(default)
+
+
+def test_set_refuses_the_schedule_the_proposal_and_unknown_fields(capsys):
+    import pytest
+
+    from experiments import slam_consistency
+
+    for item, words in [("filter.linear_update=2", "--schedule"), ("config.slam_proposal=gaussian", "--proposal"),
+                        ("filter.no_such=1", "no field")]:
+        with pytest.raises(SystemExit) as e:
+            slam_consistency.main(["--maps", "env1", "--set", item])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and words in err and len(err.splitlines()) == 1
