@@ -114,3 +114,15 @@ def test_set_refuses_the_schedule_the_proposal_and_unknown_fields(capsys):
         assert e.value.code == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and words in err and len(err.splitlines()) == 1
+
+
+def test_with_gmappings_30_particles_sigma_is_consistent_and_tracks_the_error():
+    # docs/SLAM.md, "How many particles Σ needs": the paper's 5 particles leave Σ tens of
+    # standard deviations short of the error (NEES in the hundreds to thousands) and at most weakly
+    # correlated with it; gmapping's 30 make it consistent and rank-correlated with the squared error
+    # (measured on these 16 x 200 decisions: NEES medians 225 and 1.3, rho 0.14 and 0.62).
+    few = consistency(heuristic_runs("env1", 16, 200, static={"slam_particles": 5}), percentile_episodes=4)
+    many = consistency(heuristic_runs("env1", 16, 200, static={"slam_particles": 30}), percentile_episodes=4)
+    assert few["nees_median"] > 50 > 10 > many["nees_median"]
+    assert many["nees_within_95"] > 0.7 > 0.3 > few["nees_within_95"]
+    assert many["spearman_lo"] > 0.1 and many["spearman"] > few["spearman_hi"]
