@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,ppo,soak,progress,processes} [--quick] [--docs]``.
+"""Benchmarks: ``python -m experiments.benchmark {env,raycast,slam,learner,ppo,soak,progress,processes,against} [--quick] [--docs]``.
 
 Prints a table and writes it, with the machine it ran on, as its own section (replaced in
 place) of ``runs/benchmarks/BENCHMARKS.md`` (``--out``), or of the project's
@@ -11,6 +11,8 @@ import datetime
 import pathlib
 import re
 import sys
+
+import numpy as np
 
 from experiments.cli import ArgumentParser
 
@@ -340,6 +342,24 @@ def _processes_note(rows: list[dict]) -> str:
 
 
 
+def against_section(results: list[dict], machine: str, command: str) -> str:
+    """This checkout against an earlier commit: each measurement's pairs, medians and ratio."""
+    heading = f"### Against commit {results[0]['commit'][:7]}, interleaved: {', '.join(r['what'] for r in results)}"
+    out = [heading, "",
+           f"Command: `{command}`  ", f"Machine: {machine}  ", f"Date: {datetime.date.today().isoformat()}", "",
+           "The same measurement in a fresh process, alternately against a worktree of the earlier commit and "
+           "against this checkout (the order swapped every pair), so that both sides see the machine's drift "
+           "alike. The interval is a 95 % percentile bootstrap of the ratio of medians, each side resampled.", ""]
+    for r in results:
+        pairs = ", ".join(f"{o:,.0f} / {n:,.0f}" for o, n in zip(r["old"], r["new"]))
+        out += [f"**{r['label']}**, {r['commit'][:7]} / this checkout, pair by pair: {pairs}.", "",
+                "| measurement | pairs | median, earlier commit | median, this checkout | ratio of medians [95 % CI] "
+                "| pairs faster |", "|---|---|---|---|---|---|",
+                f"| {r['what']} | {len(r['old'])} | {np.median(r['old']):,.0f} | {np.median(r['new']):,.0f} | "
+                f"×{r['ratio']:.2f} [{r['lo']:.2f}, {r['hi']:.2f}] | {r['faster']} of {len(r['old'])} |", ""]
+    return "\n".join(out).rstrip()
+
+
 def policies_section(rows: list[dict], machine: str, command: str) -> str:
     lines = ["## Policies: decision latency", "",
              f"Command: `{command}`; machine: {machine}. Filter states after 60 decisions of the heuristic in the "
@@ -371,19 +391,41 @@ def write_section(name: str, text: str, path: pathlib.Path = DOC,
 def main(argv: list[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m experiments.benchmark", description=__doc__)
     parser.add_argument("what", choices=["env", "raycast", "slam", "learner", "ppo", "policies", "soak", "progress",
-                                         "processes"],
+                                         "processes", "against"],
                         help="which benchmark to run (ppo: wall-clock to Stable-Baselines3 PPO's final return, its defaults "
                         "and 2 M env steps, the fused PPO against it; soak: 10 million env steps of the training loop, host and device "
                         "memory sampled; progress: the default training run with and without its progress bar; processes: "
                         "training in 1 process and in 2 with jax.distributed; policies: the decision latency of every policy, "
-                        "one environment and batched, beside a DQN forward pass)")
+                        "one environment and batched, beside a DQN forward pass; against: this checkout against --commit, "
+                        "interleaved)")
     parser.add_argument("--map", default="env1", help="built-in map name (default env1)")
     parser.add_argument("--quick", action="store_true", help="small sizes, few steps (a smoke test)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the Markdown file whose section is replaced "
                         "(default %(default)s; --quick writes nothing)")
     parser.add_argument("--docs", action="store_true", help="write into the project's docs/BENCHMARKS.md instead "
                         "(what its figures come from; run on a quiet machine)")
+    parser.add_argument("--commit", help="against: the earlier commit (a hash, tag or branch of this git checkout)")
+    parser.add_argument("--pairs", type=int, default=12, help="against: interleaved pairs per measurement (default "
+                        "%(default)s; --quick: 2)")
+    parser.add_argument("--measure", default="training,slam", help="against: comma-separated measurements, of "
+                        "training (SLAM training env-steps/s) and slam (SLAM env-steps/s at the best N); default "
+                        "%(default)s")
     args = parser.parse_args(argv)
+    if args.what == "against":
+        from activeslam.bench.against import MEASUREMENTS, resolve_commit
+
+        if not args.commit:
+            parser.error("against needs --commit COMMIT")
+        try:
+            resolve_commit(args.commit)
+        except ValueError as e:
+            parser.error(f"--commit: {e}")
+        measures = [m.strip() for m in args.measure.split(",") if m.strip()]
+        bad = [m for m in measures if m not in MEASUREMENTS]
+        if bad or not measures:
+            parser.error(f"--measure: unknown {', '.join(bad) or '(none given)'}; choose from {', '.join(MEASUREMENTS)}")
+        if args.pairs < 2:
+            parser.error(f"--pairs must be >= 2, got {args.pairs}")
 
     from activeslam.bench.world import benchmark_env, raycast_accuracy
     from activeslam.runs.machine import machine_info
@@ -470,12 +512,24 @@ def main(argv: list[str] | None = None) -> int:
         machine = machine_info()
         text = processes_section(benchmark_processes(10 if args.quick else 100, 1 if args.quick else 2), machine,
                                  command)
+    elif args.what == "against":
+        from activeslam.bench.against import compare
+
+        machine = machine_info()
+        pairs = 2 if args.quick else args.pairs
+        results = []
+        for m in measures:
+            report = lambda i, o, n, m=m: print(f"{m} pair {i + 1}/{pairs}: {o:,.0f} / {n:,.0f}", flush=True)  # noqa: E731
+            results.append(compare(args.commit, m, pairs, on_pair=report))
+        text = against_section(results, machine, command)
     elif args.what == "raycast":
         text = raycast_section(raycast_accuracy(n_poses=30 if args.quick else 300), machine_info(), command)
     print(text)
     if not args.quick:
         path = DOC if args.docs else pathlib.Path(args.out)
-        write_section(args.what, text, path)
+        # One section per earlier commit, so that comparisons with several commits stand side by side.
+        name = f"against-{results[0]['commit'][:7]}-{'-'.join(measures)}" if args.what == "against" else args.what
+        write_section(name, text, path)
         print(f"\nwritten to {path}")
     return 0
 
