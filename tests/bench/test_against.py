@@ -74,3 +74,19 @@ def test_against_section_reports_pairs_medians_and_interval():
     assert "500 / 2,000, 600 / 1,900, 550 / 2,100" in text
     assert "| training | 3 | 550 | 2,000 | ×3.64 [3.20, 4.10] | 3 of 3 |" in text
     assert pathlib.Path(benchmark.DOC).name == "BENCHMARKS.md"
+
+
+@pytest.mark.parametrize("what", sorted(against.MEASUREMENTS))
+def test_each_measurement_is_a_program_whose_imports_this_package_has(what):
+    import ast
+    import importlib
+
+    label, program = against.MEASUREMENTS[what]
+    tree = ast.parse(program)  # a syntax error fails here
+    imports = [node for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
+    assert imports and label
+    for node in imports:
+        module = importlib.import_module(node.module)
+        for alias in node.names:
+            assert hasattr(module, alias.name), f"{node.module}.{alias.name}"
+    assert 'print("RESULT"' in program
