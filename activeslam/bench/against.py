@@ -126,9 +126,10 @@ def compare(commit: str, what: str = "training", pairs: int = 12, repo: pathlib.
     if pairs < 2:
         raise ValueError(f"pairs must be >= 2, got {pairs}")
     label, program = MEASUREMENTS[what]
+    sha = resolve_commit(commit, repo)
     new_tree = pathlib.Path(new_tree or repo)
     old, new = [], []
-    with worktree(commit, repo) as old_tree:
+    with worktree(sha, repo) as old_tree:
         for i in range(pairs):
             order = [(old_tree, old), (new_tree, new)]
             for tree, into in order if i % 2 == 0 else order[::-1]:
@@ -136,7 +137,7 @@ def compare(commit: str, what: str = "training", pairs: int = 12, repo: pathlib.
             if on_pair is not None:
                 on_pair(i, old[-1], new[-1])
     ratio, lo, hi = ratio_of_medians(np.array(new), np.array(old))
-    return {"commit": resolve_commit(commit, repo), "what": what, "label": label, "old": old, "new": new,
+    return {"commit": sha, "what": what, "label": label, "old": old, "new": new,
             "ratio": ratio, "lo": lo, "hi": hi, "faster": int(np.sum(np.array(new) > np.array(old)))}
 
 
